@@ -1,0 +1,42 @@
+# One command sets up and runs the main job; one sets up and runs the tests.
+#   make demo   # venv + install + plan the default scenario
+#   make test   # venv + install + the test suite
+PYTHON ?= python3
+VENV   ?= .venv
+BIN     = $(VENV)/bin
+# The CPU build of torch lies in /opt/wheels on this kind of machine; elsewhere pip's index serves it.
+FIND_LINKS = $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
+STAMP   = $(VENV)/.installed
+
+.PHONY: setup sysdeps demo test bench lint clean
+
+setup: sysdeps $(STAMP)
+
+# open3d's import needs libusb-1.0 (Debian's libusb-1.0-0).
+sysdeps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+	  echo "installing libusb-1.0-0 (needed by open3d)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
+	fi
+
+$(STAMP): pyproject.toml
+	@[ -x $(BIN)/python ] || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q $(FIND_LINKS) -e '.[dev]'
+	@touch $(STAMP)
+
+demo: setup
+	$(BIN)/afford-jax plan
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+bench: setup
+	$(BIN)/afford-jax bench
+
+lint: setup
+	$(BIN)/ruff check afford_jax tests benchmarks
+
+clean:
+	rm -rf $(VENV) .pytest_cache

@@ -1,0 +1,130 @@
+"""``afford-jax bench``: throughput benchmarks, side by side with their baselines.
+
+Each suite is a module ``afford_jax.bench._<name>`` with ``run(quick: bool) ->
+list[dict]``; a record is ``{"benchmark", "impl", "batch", "per_s", "success",
+"compile_s", "run_s", ...}`` (extra keys allowed). Compilation is timed apart
+from execution (see :func:`time_jitted`). ``--json FILE`` writes
+``{"machine": {...}, "versions": {...}, "results": [...]}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import os
+import platform
+import time
+from collections.abc import Callable
+from typing import Any
+
+# suite name -> module. A suite registers itself here by one line.
+SUITES: dict[str, str] = {}
+
+
+def time_jitted(fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.2) -> tuple[float, float, Any]:
+    """Compile ``fn`` (a ``jax.jit``-ed callable) for ``args``, then time warm calls.
+
+    Returns ``(compile_s, run_s, out)`` where ``run_s`` is the median seconds of one
+    call after compilation (at least ``repeats`` calls and ``min_time`` seconds).
+    """
+    import jax
+    import numpy as np
+
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    out = jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
+    times: list[float] = []
+    start = time.perf_counter()
+    while len(times) < repeats or time.perf_counter() - start < min_time:
+        t = time.perf_counter()
+        out = jax.block_until_ready(compiled(*args))
+        times.append(time.perf_counter() - t)
+        if len(times) > 10_000:
+            break
+    return compile_s, float(np.median(times)), out
+
+
+def time_host(fn: Callable, *args: Any, repeats: int = 3, min_time: float = 0.2) -> tuple[float, Any]:
+    """Median seconds of one call of a plain (host) function, and its last output."""
+    import numpy as np
+
+    times: list[float] = []
+    out = None
+    start = time.perf_counter()
+    while len(times) < repeats or time.perf_counter() - start < min_time:
+        t = time.perf_counter()
+        out = fn(*args)
+        times.append(time.perf_counter() - t)
+        if len(times) > 10_000:
+            break
+    return float(np.median(times)), out
+
+
+def machine_info() -> dict[str, Any]:
+    info = {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    info["cpu_model"] = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return info
+
+
+def versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in ("afford_jax", "jax", "jaxlib", "numpy", "scipy", "torch", "pytorch_kinematics", "open3d", "trimesh"):
+        try:
+            mod = importlib.import_module(name)
+            out[name] = str(getattr(mod, "__version__", "?"))
+        except Exception:  # noqa: BLE001 - a missing optional package is reported, not fatal
+            out[name] = "missing"
+    return out
+
+
+def run_suites(names: list[str] | None = None, quick: bool = False) -> dict[str, Any]:
+    names = list(SUITES) if not names else names
+    unknown = [n for n in names if n not in SUITES]
+    if unknown:
+        raise ValueError(f"unknown benchmark suite(s) {unknown}; available: {sorted(SUITES)}")
+    results: list[dict] = []
+    for name in names:
+        results.extend(importlib.import_module(SUITES[name]).run(quick=quick))
+    return {"machine": machine_info(), "versions": versions(), "results": results}
+
+
+def format_table(results: list[dict]) -> str:
+    cols = ["benchmark", "impl", "batch", "per_s", "success", "compile_s", "run_s"]
+    extra = sorted({k for r in results for k in r} - set(cols))
+    cols += extra
+
+    def fmt(v: Any) -> str:
+        if isinstance(v, float):
+            return f"{v:.4g}"
+        return "" if v is None else str(v)
+
+    rows = [[fmt(r.get(c)) for c in cols] for r in results]
+    widths = [max(len(c), *(len(row[i]) for row in rows)) if rows else len(c) for i, c in enumerate(cols)]
+    line = lambda vals: "  ".join(v.ljust(w) for v, w in zip(vals, widths))  # noqa: E731
+    return "\n".join([line(cols), line(["-" * w for w in widths]), *(line(r) for r in rows)])
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--only", default="", help=f"comma-separated suites (default: all of {sorted(SUITES)})")
+    p.add_argument("--quick", action="store_true", help="small batches, for a smoke run")
+    p.add_argument("--json", metavar="FILE", help="write the report as JSON")
+
+
+def main(args: argparse.Namespace) -> int:
+    names = [n for n in args.only.split(",") if n]
+    report = run_suites(names, quick=args.quick)
+    print(format_table(report["results"]))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(report, f, indent=2)
+        print(f"wrote {args.json}")
+    return 0
