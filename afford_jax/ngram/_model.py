@@ -105,7 +105,7 @@ class NgramModel:
             raise ValueError("context must be a sequence of tokens, not a single string")
         ctx = tuple(context)
         self.check_tokens((*ctx, token))
-        ctx = ctx[len(ctx) - (self.order - 1) :] if self.order > 1 else ()
+        ctx = ctx[max(0, len(ctx) - (self.order - 1)) :] if self.order > 1 else ()
         return backoff_logprob(self.logp, self.bow, ctx, token)
 
     def sentence_logprob(self, tokens: Sequence[str]) -> float:

@@ -169,7 +169,7 @@ def encode_histories(tables: NgramTables, histories: Sequence[Sequence[str]]) ->
     for b, hist in enumerate(histories):
         if isinstance(hist, str):
             raise ValueError(f"history {b} is a string; give a list of pose names")
-        toks = list(hist)[len(hist) - width :] if width else []
+        toks = list(hist)[max(0, len(hist) - width) :] if width else []
         unknown.update(t for t in toks if t not in ids)
         for j, t in enumerate(toks):
             out[b, width - len(toks) + j] = ids.get(t, -1)

@@ -129,7 +129,9 @@ def train_ngram(
             # Lower order fully built (orders < k and their bows), so this is p(w|h').
             lower = [10.0 ** backoff_logprob(logp, bow, ctx[1:], w) for w, _ in items]
             if variant == "interpolated":
-                probs = [(c + t_h * lo) / (c_h + t_h) for (_, c), lo in zip(items, lower)]
+                probs = [
+                    (c + t_h * lo) / (c_h + t_h) for (_, c), lo in zip(items, lower, strict=True)
+                ]
                 bow_h = t_h / (c_h + t_h)
             else:
                 probs = [c / (c_h + t_h) for _, c in items]
@@ -140,7 +142,7 @@ def train_ngram(
                     bow_h = 1.0
                 else:
                     bow_h = (t_h / (c_h + t_h)) / denom
-            for (w, _), p in zip(items, probs):
+            for (w, _), p in zip(items, probs, strict=True):
                 logp[k - 1][ctx + (w,)] = math.log10(p)
             bow[k - 2][ctx] = math.log10(bow_h)
     return NgramModel(order, logp, bow, variant=variant)

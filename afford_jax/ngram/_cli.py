@@ -1,0 +1,77 @@
+"""``afford-jax train``: train a Witten-Bell n-gram model and write it as ARPA.
+
+CORPUS is an SRILM text file (one sentence per line, whitespace-separated
+tokens, ``<s>``/``</s>`` implied) or a folder of MMM motion files (tokenised
+by :mod:`afford_jax.posemodel`); ``--synthetic`` trains on the package's
+synthetic demonstration corpus instead. The vocabulary is the corpus's
+tokens; whether they match a robot's configuration poses is checked when the
+model is used for planning.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+from pathlib import Path
+
+from afford_jax.ngram._arpa import write_arpa
+from afford_jax.ngram._train import VARIANTS, read_corpus, train_ngram
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("corpus", nargs="?", help="text corpus file, or a folder of MMM XML files")
+    p.add_argument(
+        "--synthetic", action="store_true", help="use the synthetic demonstration corpus"
+    )
+    p.add_argument("--order", type=int, default=5, help="n-gram order n (default 5)")
+    p.add_argument(
+        "--variant", choices=VARIANTS, default="interpolated", help="Witten-Bell variant"
+    )
+    p.add_argument("--out", required=True, help="ARPA file to write")
+
+
+def _posemodel_function(name: str):
+    try:
+        mod = importlib.import_module("afford_jax.posemodel")
+    except ImportError as exc:
+        raise ValueError(
+            f"afford_jax.posemodel is not available ({exc}); cannot provide {name}"
+        ) from None
+    fn = getattr(mod, name, None)
+    if fn is None:
+        raise ValueError(
+            f"afford_jax.posemodel provides no {name}(); train from a text corpus instead"
+        )
+    return fn
+
+
+def load_sentences(corpus: str | None, synthetic: bool) -> list[list[str]]:
+    """The training sentences named by the command line (see module docstring)."""
+    if synthetic and corpus:
+        raise ValueError("give either CORPUS or --synthetic, not both")
+    if synthetic:
+        return _posemodel_function("synthetic_token_corpus")()
+    if not corpus:
+        raise ValueError("no corpus: give a CORPUS path or --synthetic")
+    path = Path(corpus)
+    if path.is_dir():
+        return _posemodel_function("tokens_from_mmm_folder")(path)
+    if not path.exists():
+        raise ValueError(f"corpus {corpus!r} does not exist")
+    return read_corpus(path)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.order < 1:
+        raise ValueError(f"--order must be >= 1, got {args.order}")
+    sentences = load_sentences(args.corpus, args.synthetic)
+    model = train_ngram(sentences, order=args.order, variant=args.variant)
+    out = write_arpa(model, args.out)
+    n_tokens = sum(len(s) for s in sentences)
+    sizes = ", ".join(f"{k}-grams={n}" for k, n in model.counts().items())
+    print(
+        f"trained {args.variant} Witten-Bell {args.order}-gram model on {len(sentences)} sentences"
+    )
+    print(f"({n_tokens} tokens, {len(model.vocab)} types incl. <s> </s>): {sizes}")
+    print(f"wrote {out}")
+    return 0

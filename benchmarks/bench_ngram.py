@@ -1,0 +1,9 @@
+"""Frontier n-gram scoring benchmark: ``python benchmarks/bench_ngram.py [--quick]``."""
+
+import sys
+
+from afford_jax.bench import format_table
+from afford_jax.bench._ngram import run
+
+if __name__ == "__main__":
+    print(format_table(run(quick="--quick" in sys.argv)))
