@@ -19,7 +19,9 @@ from collections.abc import Callable
 from typing import Any
 
 # suite name -> module. A suite registers itself here by one line.
-SUITES: dict[str, str] = {}
+SUITES: dict[str, str] = {
+    "ngram": "afford_jax.bench._ngram",
+}
 
 
 def time_jitted(fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.2) -> tuple[float, float, Any]:
