@@ -1,0 +1,56 @@
+"""Scenes and perception: scenario files, scene meshes, simulated capture, cloud I/O, planar primitives."""
+
+from afford_jax.scene._capture import (
+    View,
+    capture,
+    capture_views,
+    look_view,
+    scenario_views,
+    voxel_down_sample,
+)
+from afford_jax.scene._cloud_io import CLOUD_SUFFIXES, CloudInfo, load_cloud, save_cloud
+from afford_jax.scene._extract import extract_primitives, find_floor
+from afford_jax.scene._mesh import build_scene_mesh, scene_parts
+from afford_jax.scene._primitive import Primitive
+from afford_jax.scene._scenario import (
+    SCENARIO_NAMES,
+    Box,
+    Hallway,
+    Ramp,
+    Scenario,
+    SensorConfig,
+    Table,
+    available_scenarios,
+    load_scenario,
+    parse_scenario,
+    scenario_path,
+)
+
+__all__ = [
+    "CLOUD_SUFFIXES",
+    "SCENARIO_NAMES",
+    "Box",
+    "CloudInfo",
+    "Hallway",
+    "Primitive",
+    "Ramp",
+    "Scenario",
+    "SensorConfig",
+    "Table",
+    "View",
+    "available_scenarios",
+    "build_scene_mesh",
+    "capture",
+    "capture_views",
+    "extract_primitives",
+    "find_floor",
+    "load_cloud",
+    "load_scenario",
+    "look_view",
+    "parse_scenario",
+    "save_cloud",
+    "scenario_path",
+    "scenario_views",
+    "scene_parts",
+    "voxel_down_sample",
+]

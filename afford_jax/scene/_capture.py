@@ -1,0 +1,187 @@
+"""Simulated depth capture: an Xtion-like sensor ray-casts the scene from several viewpoints.
+
+Each view is a pinhole depth camera (open3d ``RaycastingScene``); a hit is kept
+when its depth lies in the valid range and it survives a dropout that grows at
+grazing incidence; the depth then gets Gaussian noise with sigma = k * z^2
+along the ray. All views are expressed in the world frame (a registered cloud).
+Same scenario, sensor and seed give the same cloud.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import open3d as o3d
+
+from afford_jax.scene._mesh import build_scene_mesh
+from afford_jax.scene._scenario import Scenario, SensorConfig
+
+
+@dataclass(frozen=True)
+class View:
+    """One sensor pose: optical centre and a camera-to-world rotation (x right, y down, z forward)."""
+
+    origin: np.ndarray
+    """Optical centre in the world frame. Shape: (3,)."""
+    rotation: np.ndarray
+    """Columns are the camera x (right), y (down) and z (forward) axes in the world frame. Shape: (3, 3)."""
+
+
+def look_view(origin, yaw_deg: float, pitch_down_deg: float) -> View:
+    """A view at ``origin`` looking along ``yaw_deg`` (from +x), pitched down by ``pitch_down_deg``."""
+    y, p = math.radians(yaw_deg), math.radians(pitch_down_deg)
+    fwd = np.array([math.cos(p) * math.cos(y), math.cos(p) * math.sin(y), -math.sin(p)])
+    right = np.array([math.sin(y), -math.cos(y), 0.0])
+    down = np.cross(fwd, right)
+    return View(np.asarray(origin, dtype=float), np.stack([right, down, fwd], axis=1))
+
+
+def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> list[View]:
+    """Viewpoints along the path: stations every ``station_spacing`` from just behind the start to
+    past the longest distance, each with a forward view and a left and right side view at eye height;
+    plus one raised overview per table looking steeply down on its top from the path line."""
+    s = sensor or scenario.sensor
+    d = scenario.direction
+    h = scenario.heading_deg
+    start = scenario.start_point
+    z_eye = scenario.floor_z + s.eye_height
+    views = []
+    longest = max(scenario.distances) if scenario.distances else 0.0
+    n_st = int(math.floor((longest + 0.5) / s.station_spacing)) + 1
+    for i in range(n_st):
+        p = start + d * (-0.5 + i * s.station_spacing)
+        p = np.array([p[0], p[1], z_eye])
+        views.append(look_view(p, h, s.pitch_deg))
+        views.append(look_view(p, h + s.side_yaw_deg, s.side_pitch_deg))
+        views.append(look_view(p, h - s.side_yaw_deg, s.side_pitch_deg))
+    left = np.array([-d[1], d[0], 0.0])
+    for t in scenario.tables:
+        # One raised view per ~0.9 m of table length, from the path line, looking across and down.
+        a = math.radians(t.yaw_deg)
+        axis = np.array([math.cos(a), math.sin(a), 0.0])
+        n_ov = max(1, math.ceil(t.size[0] / 0.9))
+        for k in range(n_ov):
+            c = np.array([t.center[0], t.center[1], scenario.floor_z])
+            c = c + axis * t.size[0] * ((k + 0.5) / n_ov - 0.5)
+            along = (c - start) @ d
+            lat = (c - start) @ left
+            foot = start + d * along  # the point's foot on the path line
+            eye = np.array(
+                [foot[0], foot[1], scenario.floor_z + max(s.overview_height, t.height + 0.6)]
+            )
+            yaw = h + (90.0 if lat >= 0 else -90.0)
+            dz = eye[2] - (scenario.floor_z + t.height)
+            pitch = math.degrees(math.atan2(dz, max(abs(lat), 1e-3)))
+            views.append(look_view(eye, yaw, min(pitch, 80.0)))
+    return views
+
+
+def _rays(view: View, s: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Unit ray directions of one view in the world frame, row-major pixels. Shape: (H*W, 3)."""
+    fx = (s.width / 2) / math.tan(math.radians(s.fov_deg[0]) / 2)
+    fy = (s.height / 2) / math.tan(math.radians(s.fov_deg[1]) / 2)
+    uu, vv = np.meshgrid(np.arange(s.width) + 0.5, np.arange(s.height) + 0.5)
+    cam = np.stack(
+        [(uu - s.width / 2) / fx, (vv - s.height / 2) / fy, np.ones_like(uu)], -1
+    ).reshape(-1, 3)
+    d = cam @ view.rotation.T
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+def _raycasting_scene(scenario: Scenario) -> o3d.t.geometry.RaycastingScene:
+    mesh = build_scene_mesh(scenario)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+    )
+    return scene
+
+
+def capture_views(
+    scenario: Scenario, views: list[View], seed: int = 0, sensor: SensorConfig | None = None
+) -> list[np.ndarray]:
+    """Ray-cast each view; returns one world-frame cloud per view, each shape (N_v, 3)."""
+    s = sensor or scenario.sensor
+    if s.min_range >= s.max_range:
+        raise ValueError(f"sensor min_range {s.min_range} must be below max_range {s.max_range}")
+    if s.grazing_start_deg >= s.grazing_end_deg:
+        raise ValueError("sensor grazing_start_deg must be below grazing_end_deg")
+    scene = _raycasting_scene(scenario)
+    rng = np.random.default_rng(seed)
+    clouds = []
+    for view in views:
+        dirs = _rays(view, s)
+        # Depth z is measured along the optical axis, range t along the ray: z = t * cos(off-axis angle).
+        cos_axis = dirs @ view.rotation[:, 2]
+        rays = np.concatenate([np.broadcast_to(view.origin, dirs.shape), dirs], 1).astype(
+            np.float32
+        )
+        ans = scene.cast_rays(o3d.core.Tensor(rays))
+        t = ans["t_hit"].numpy().astype(np.float64)
+        n = ans["primitive_normals"].numpy().astype(np.float64)
+        # Draw all random numbers for every pixel so the stream does not depend on hits.
+        u_drop = rng.random(t.shape[0])
+        g_noise = rng.standard_normal(t.shape[0])
+        hit = np.isfinite(t)
+        t = np.where(hit, t, 0.0)
+        z = t * cos_axis
+        valid = hit & (z >= s.min_range) & (z <= s.max_range)
+        cos_inc = np.abs(np.sum(n * dirs, axis=1))
+        inc = np.degrees(np.arccos(np.clip(cos_inc, 0.0, 1.0)))
+        ramp = np.clip(
+            (inc - s.grazing_start_deg) / (s.grazing_end_deg - s.grazing_start_deg), 0.0, 1.0
+        )
+        p_drop = s.dropout_base + (1.0 - s.dropout_base) * ramp**2
+        valid &= u_drop >= p_drop
+        z_noisy = z + s.noise_k * z**2 * g_noise
+        t_noisy = z_noisy / cos_axis
+        pts = view.origin + dirs * t_noisy[:, None]
+        clouds.append(pts[valid])
+    return clouds
+
+
+def voxel_down_sample(points: np.ndarray, voxel: float) -> np.ndarray:
+    """Mean point per occupied voxel of side ``voxel``, in voxel-key order (deterministic)."""
+    pts, _, _ = _voxel_means(np.asarray(points, dtype=np.float64), voxel)
+    return pts
+
+
+def _voxel_means(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Voxel means, per input point the index of its voxel, and each voxel's integer grid key.
+    Shapes: (M, 3), (N,), (M, 3)."""
+    if not voxel > 0:
+        raise ValueError(f"voxel size must be positive, got {voxel}")
+    keys = np.floor((points - points.min(0)) / voxel).astype(np.int64)
+    dims = keys.max(0) + 1
+    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
+    codes, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    inv = inv.reshape(-1)
+    out = np.empty((counts.shape[0], 3))
+    for k in range(3):
+        out[:, k] = np.bincount(inv, weights=points[:, k], minlength=counts.shape[0]) / counts
+    ijk = np.stack(
+        [codes // (dims[1] * dims[2]), (codes // dims[2]) % dims[1], codes % dims[2]], axis=1
+    )
+    return out, inv, ijk
+
+
+def capture(
+    scenario: Scenario,
+    seed: int = 0,
+    *,
+    sensor: SensorConfig | None = None,
+    voxel: float | None = None,
+) -> np.ndarray:
+    """Registered world-frame cloud of the scenario seen from :func:`scenario_views`.
+
+    ``voxel`` (metres) optionally down-samples the merged cloud. Returns shape (N, 3), float64.
+    """
+    s = sensor or scenario.sensor
+    clouds = capture_views(scenario, scenario_views(scenario, s), seed=seed, sensor=s)
+    pts = np.concatenate(clouds, axis=0) if clouds else np.zeros((0, 3))
+    if voxel is not None and pts.shape[0]:
+        pts = voxel_down_sample(pts, voxel)
+    return pts

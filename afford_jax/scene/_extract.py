@@ -1,0 +1,286 @@
+"""Planar primitive extraction (host, numpy + open3d normals).
+
+Method: voxel down-sampling (numpy, voxel-key order, so deterministic), open3d
+normals, then iterative one-point RANSAC: each hypothesis is a voxel point and
+its normal; hypotheses are scored on a random subset of the remaining points
+(distance below ``distance`` and normal within ``angle_deg``); the winner is
+refined by least squares on all remaining points. Its inliers are split into
+connected patches on an in-plane grid (so two tables at one height give two
+primitives) and removed from the pool. Each patch becomes a :class:`Primitive`
+with a convex (or concave) hull boundary. All randomness comes from one numpy
+``Generator`` seeded by ``seed``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import open3d as o3d
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import ConvexHull, QhullError
+
+from afford_jax.scene._capture import _voxel_means
+from afford_jax.scene._primitive import Primitive
+
+_MAX_FAILS = 5  # consecutive hypotheses without a new patch before the search stops
+# Half of the 26 voxel neighbours: the graph is undirected.
+_NEIGHBOURS = [
+    (i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)
+]
+
+
+def _check_points(points) -> np.ndarray:
+    pts = np.asarray(points, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3:
+        raise ValueError(f"points must have shape (N, 3), got {pts.shape}")
+    if pts.shape[0] == 0:
+        raise ValueError("point cloud is empty")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError(
+            f"points hold {int(np.sum(~np.isfinite(pts).all(1)))} non-finite rows; drop them first (load_cloud does)"
+        )
+    if pts.shape[0] < 3:
+        raise ValueError(
+            f"point cloud has {pts.shape[0]} points; at least 3 are needed for a plane"
+        )
+    return pts
+
+
+def _plane_axes(n: np.ndarray) -> np.ndarray:
+    """Any orthonormal in-plane axes (rows) with a x b = n. Shape: (2, 3)."""
+    e = np.eye(3)[int(np.argmin(np.abs(n)))]
+    a = np.cross(n, e)
+    a /= np.linalg.norm(a)
+    return np.stack([a, np.cross(n, a)])
+
+
+def _fit_plane(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares plane: (centroid, unit normal) of points (K, 3)."""
+    c = p.mean(0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    return c, vt[2]
+
+
+def _components(ijk: np.ndarray) -> np.ndarray:
+    """Connected components of occupied voxels with integer keys (K, 3), 26-neighbourhood. Shape: (K,)."""
+    g = ijk - ijk.min(0) + 1
+    dims = g.max(0) + 2
+    keys = (g[:, 0] * dims[1] + g[:, 1]) * dims[2] + g[:, 2]
+    order = np.argsort(keys)
+    sk = keys[order]
+    rows, cols = [], []
+    for di, dj, dk in _NEIGHBOURS:
+        nb = sk + (di * dims[1] + dj) * dims[2] + dk
+        pos = np.clip(np.searchsorted(sk, nb), 0, sk.shape[0] - 1)
+        hit = sk[pos] == nb
+        rows.append(np.nonzero(hit)[0])
+        cols.append(pos[hit])
+    r, c = np.concatenate(rows), np.concatenate(cols)
+    graph = coo_matrix((np.ones(r.shape[0]), (r, c)), shape=(sk.shape[0],) * 2)
+    _, lab_sorted = connected_components(graph, directed=False)
+    lab = np.empty_like(lab_sorted)
+    lab[order] = lab_sorted
+    return lab
+
+
+def _min_area_rect(hull_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Direction (2,) of the longer side and side lengths (long, short) of the min-area rectangle."""
+    edges = np.roll(hull_uv, -1, axis=0) - hull_uv
+    ang = np.arctan2(edges[:, 1], edges[:, 0])
+    best = None
+    for a in ang:
+        d = np.array([math.cos(a), math.sin(a)])
+        e = np.array([-d[1], d[0]])
+        s, t = hull_uv @ d, hull_uv @ e
+        ext = np.array([np.ptp(s), np.ptp(t)])
+        area = ext[0] * ext[1]
+        if best is None or area < best[0] - 1e-12:
+            best = (area, d, e, ext)
+    _, d, e, ext = best
+    return (d, ext) if ext[0] >= ext[1] else (e, ext[::-1])
+
+
+def _boundary(uv: np.ndarray, hull: str, concave_ratio: float) -> np.ndarray | None:
+    """Counter-clockwise boundary polygon of points (K, 2), or None when they span no area."""
+    try:
+        h = ConvexHull(uv)
+    except (QhullError, ValueError):
+        return None
+    poly = uv[h.vertices]  # scipy gives 2-D hull vertices counter-clockwise
+    if hull == "concave":
+        import shapely
+        from shapely.geometry import MultiPoint, Polygon
+        from shapely.geometry.polygon import orient
+
+        g = shapely.concave_hull(MultiPoint(uv), ratio=concave_ratio)
+        if isinstance(g, Polygon) and g.area > 0:
+            poly = np.asarray(orient(g, 1.0).exterior.coords)[:-1]
+    return poly
+
+
+def _primitive(
+    pts, normal, src_idx, hull, concave_ratio, view_ref, horizontal_cos
+) -> Primitive | None:
+    c, n = _fit_plane(pts)
+    if abs(n[2]) >= horizontal_cos:
+        n = n if n[2] > 0 else -n  # horizontal patches face up
+    elif (view_ref - c) @ n < 0:
+        n = -n  # others face the viewer side
+    ab = _plane_axes(n)
+    uv0 = (pts - c) @ ab.T
+    poly0 = _boundary(uv0, "convex", concave_ratio)
+    if poly0 is None:
+        return None
+    d, ext = _min_area_rect(poly0)
+    u = d[0] * ab[0] + d[1] * ab[1]
+    u /= np.linalg.norm(u)
+    basis = np.stack([u, np.cross(n, u)])
+    uv = (pts - c) @ basis.T
+    poly = _boundary(uv, hull, concave_ratio)
+    if poly is None:
+        return None
+    x, y = poly[:, 0], poly[:, 1]
+    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return Primitive(
+        normal=n,
+        centroid=c,
+        basis=basis,
+        extents=np.asarray(ext, dtype=np.float64),
+        boundary=poly,
+        n_inliers=int(src_idx.shape[0]),
+        area=area,
+        inliers=src_idx,
+    )
+
+
+def extract_primitives(
+    points,
+    seed: int = 0,
+    *,
+    voxel: float = 0.03,
+    distance: float = 0.02,
+    angle_deg: float = 20.0,
+    min_points: int = 40,
+    max_planes: int = 64,
+    n_hypotheses: int = 256,
+    n_eval: int = 4096,
+    knn: int = 16,
+    hull: str = "convex",
+    concave_ratio: float = 0.2,
+    horizontal_deg: float = 10.0,
+    viewpoint=None,
+) -> list[Primitive]:
+    """Planar primitives of a cloud (N, 3), largest first.
+
+    ``voxel`` (down-sampling size) and ``distance`` (inlier distance) are in metres. A plane's inliers
+    are split into patches connected on the voxel grid, so coplanar surfaces more than two voxels apart
+    become separate primitives; patches with fewer than ``min_points`` voxels, or narrower than two
+    voxels (edges, not surfaces), are dropped. Horizontal patches (normal within
+    ``horizontal_deg`` of z) get an upward normal; others face ``viewpoint`` (3,), by default the cloud's
+    centroid. ``inliers`` index the input cloud, ``n_inliers`` counts input points.
+    """
+    pts_in = _check_points(points)
+    for name, val in (("voxel", voxel), ("distance", distance), ("angle_deg", angle_deg)):
+        if not (np.isfinite(val) and val > 0):
+            raise ValueError(f"{name} must be a positive number, got {val}")
+    if hull not in ("convex", "concave"):
+        raise ValueError(f"hull must be 'convex' or 'concave', got {hull!r}")
+    if min_points < 3 or max_planes < 1 or n_hypotheses < 1 or n_eval < 1 or knn < 3:
+        raise ValueError(
+            "min_points and knn must be >= 3, max_planes, n_hypotheses and n_eval >= 1"
+        )
+    pts, inv, ijk = _voxel_means(pts_in, voxel)
+    m = pts.shape[0]
+    if m < 3:
+        raise ValueError(
+            f"only {m} voxels of {voxel} m are occupied; at least 3 are needed for a plane"
+        )
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * voxel, max_nn=knn))
+    nrm = np.asarray(pcd.normals)
+    # Centre the cloud for the float32 scoring so that far-from-origin clouds keep their precision.
+    pts32 = (pts - pts.mean(0)).astype(np.float32)
+    nrm32 = nrm.astype(np.float32)
+    view_ref = (
+        pts.mean(0) if viewpoint is None else np.asarray(viewpoint, dtype=np.float64).reshape(3)
+    )
+
+    rng = np.random.default_rng(seed)
+    cos_a = math.cos(math.radians(angle_deg))
+    horizontal_cos = math.cos(math.radians(horizontal_deg))
+    remaining = np.ones(m, dtype=bool)
+    found: list[tuple[np.ndarray, np.ndarray]] = []  # (voxel indices, normal) per patch
+    fails = 0
+    for _ in range(max_planes):
+        rem = np.nonzero(remaining)[0]
+        if rem.shape[0] < min_points:
+            break
+        hyp = rem[rng.integers(0, rem.shape[0], size=n_hypotheses)]
+        ev = rem[rng.integers(0, rem.shape[0], size=min(n_eval, rem.shape[0]))]
+        # Scoring in float32 halves its cost; the winner is then refined in float64.
+        hn = nrm32[hyp]
+        off = np.sum(pts32[hyp] * hn, axis=1)
+        score = (
+            (np.abs(pts32[ev] @ hn.T - off) < distance) & (np.abs(nrm32[ev] @ hn.T) > cos_a)
+        ).sum(0)
+        b = int(np.argmax(score))  # first maximum: deterministic
+        n_b, c_b = nrm[hyp[b]], pts[hyp[b]]
+        first = sel = hyp[b : b + 1]
+        for it in range(2):
+            ok = (np.abs((pts[rem] - c_b) @ n_b) < distance) & (np.abs(nrm[rem] @ n_b) > cos_a)
+            sel = rem[ok]
+            first = sel if it == 0 else first
+            if sel.shape[0] < min_points:
+                break
+            c_b, n_b = _fit_plane(pts[sel])
+        if sel.shape[0] < min_points:
+            # A hypothesis that does not survive refinement sits on junk (edges, corners): drop that
+            # junk so that it cannot win again and hide a small real plane.
+            remaining[first] = False
+            remaining[hyp[b]] = False
+            fails += 1
+            if fails >= _MAX_FAILS:
+                break
+            continue
+        remaining[sel] = False
+        comp = _components(ijk[sel])
+        counts = np.bincount(comp)
+        kept = 0
+        for k in np.nonzero(counts >= min_points)[0]:
+            found.append((sel[comp == k], n_b))
+            kept += 1
+        fails = 0 if kept else fails + 1
+        if fails >= _MAX_FAILS:
+            break
+
+    vox_label = np.full(m, -1, dtype=np.int64)
+    for k, (vox, _) in enumerate(found):
+        vox_label[vox] = k
+    pt_label = vox_label[inv]
+    order = np.argsort(pt_label, kind="stable")  # source points grouped by patch, ascending index
+    bounds = np.searchsorted(pt_label[order], np.arange(len(found) + 1))
+    prims: list[Primitive] = []
+    for k, (vox, n_b) in enumerate(found):
+        src = order[bounds[k] : bounds[k + 1]]
+        p = _primitive(pts[vox], n_b, src, hull, concave_ratio, view_ref, horizontal_cos)
+        if p is not None and p.extents[1] >= 2.0 * voxel:
+            prims.append(p)
+    prims.sort(key=lambda p: (-p.n_inliers, float(p.centroid[2])))
+    return prims
+
+
+def find_floor(
+    primitives: list[Primitive], *, min_area: float = 1.0, horizontal_deg: float = 10.0
+) -> Primitive:
+    """The lowest horizontal primitive of at least ``min_area`` m^2; ``ValueError`` when there is none."""
+    cos_h = math.cos(math.radians(horizontal_deg))
+    cand = [p for p in primitives if abs(p.normal[2]) >= cos_h and p.area >= min_area]
+    if not cand:
+        n_h = sum(abs(p.normal[2]) >= cos_h for p in primitives)
+        raise ValueError(
+            f"no floor: none of the {len(primitives)} primitives is horizontal (within {horizontal_deg} deg) "
+            f"with area >= {min_area} m^2 ({n_h} horizontal ones, all smaller)"
+        )
+    return min(cand, key=lambda p: float(p.centroid[2]))

@@ -1,0 +1,118 @@
+"""Scene meshes (trimesh): floor slab, walls, tables with top, front apron and legs, ramps, boxes."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import trimesh
+
+from afford_jax.scene._scenario import Box, Hallway, Ramp, Scenario, Table
+
+
+def _box(size, center, yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> trimesh.Trimesh:
+    """A box of ``size`` rotated by pitch about its local y, then yaw about z, centred at ``center``."""
+    m = trimesh.creation.box(extents=np.asarray(size, dtype=float))
+    tf = trimesh.transformations.rotation_matrix(math.radians(yaw_deg), [0, 0, 1])
+    tf = tf @ trimesh.transformations.rotation_matrix(-math.radians(pitch_deg), [0, 1, 0])
+    tf[:3, 3] = center
+    m.apply_transform(tf)
+    return m
+
+
+def _hallway_parts(h: Hallway, floor_z: float) -> dict[str, trimesh.Trimesh]:
+    a = math.radians(h.yaw_deg)
+    u = np.array([math.cos(a), math.sin(a), 0.0])
+    v = np.array([-u[1], u[0], 0.0])
+    c = np.array([h.center[0], h.center[1], floor_z])
+    t = h.wall_thickness
+    full = h.length + 2 * t
+    parts = {
+        # Floor slab below z = floor_z, reaching under the walls so that no ray escapes through a seam.
+        "floor": _box((full, h.width + 2 * t, t), c - [0, 0, t / 2], h.yaw_deg),
+        "wall_left": _box(
+            (full, t, h.wall_height),
+            c + v * (h.width / 2 + t / 2) + [0, 0, h.wall_height / 2],
+            h.yaw_deg,
+        ),
+        "wall_right": _box(
+            (full, t, h.wall_height),
+            c - v * (h.width / 2 + t / 2) + [0, 0, h.wall_height / 2],
+            h.yaw_deg,
+        ),
+    }
+    if h.end_walls:
+        for name, s in (("wall_back", -1.0), ("wall_front", 1.0)):
+            parts[name] = _box(
+                (t, h.width, h.wall_height),
+                c + s * u * (h.length / 2 + t / 2) + [0, 0, h.wall_height / 2],
+                h.yaw_deg,
+            )
+    return parts
+
+
+def _table_parts(
+    t: Table, floor_z: float, path_start: np.ndarray, path_dir: np.ndarray
+) -> list[trimesh.Trimesh]:
+    a = math.radians(t.yaw_deg)
+    u = np.array([math.cos(a), math.sin(a), 0.0])
+    v = np.array([-u[1], u[0], 0.0])
+    c = np.array([t.center[0], t.center[1], floor_z])
+    length, depth = t.size
+    top_z = floor_z + t.height
+    parts = [
+        _box(
+            (length, depth, t.top_thickness), c + [0, 0, t.height - t.top_thickness / 2], t.yaw_deg
+        )
+    ]
+    under = t.height - t.top_thickness  # height of the underside of the top above the floor
+    if t.apron_height > 0:
+        # The apron hangs below the long edge that is nearer to the path line (the "front").
+        left = np.array([-path_dir[1], path_dir[0], 0.0])
+        edges = [c + s * v * depth / 2 for s in (-1.0, 1.0)]
+        lat = [abs((e - path_start) @ left) for e in edges]
+        s = -1.0 if lat[0] <= lat[1] else 1.0
+        thick = 0.02
+        h_ap = min(t.apron_height, under)
+        centre = c + s * v * (depth / 2 - thick / 2) + [0, 0, under - h_ap / 2]
+        parts.append(_box((length, thick, h_ap), centre, t.yaw_deg))
+    ls, li = t.leg_size, t.leg_inset
+    for su in (-1.0, 1.0):
+        for sv in (-1.0, 1.0):
+            pos = c + su * u * (length / 2 - li - ls / 2) + sv * v * (depth / 2 - li - ls / 2)
+            parts.append(_box((ls, ls, under), pos + [0, 0, under / 2], t.yaw_deg))
+    assert top_z > floor_z
+    return parts
+
+
+def _ramp_part(r: Ramp) -> trimesh.Trimesh:
+    length, width, thick = r.size
+    s = math.radians(r.slope_deg)
+    a = math.radians(r.yaw_deg)
+    # Offset from the top surface's centre to the slab's centre: half a thickness along the inward normal.
+    n = np.array([-math.sin(s) * math.cos(a), -math.sin(s) * math.sin(a), math.cos(s)])
+    centre = np.asarray(r.center, dtype=float) - n * thick / 2
+    return _box((length, width, thick), centre, r.yaw_deg, r.slope_deg)
+
+
+def _box_part(b: Box) -> trimesh.Trimesh:
+    return _box(b.size, b.center, b.yaw_deg)
+
+
+def scene_parts(scenario: Scenario) -> dict[str, trimesh.Trimesh]:
+    """Named meshes of the scene: ``floor``, ``wall_*``, ``table:<name>``, ``ramp:<i>``, ``box:<i>``."""
+    parts = _hallway_parts(scenario.hallway, scenario.floor_z)
+    for t in scenario.tables:
+        parts[f"table:{t.name}"] = trimesh.util.concatenate(
+            _table_parts(t, scenario.floor_z, scenario.start_point, scenario.direction)
+        )
+    for i, r in enumerate(scenario.ramps):
+        parts[f"ramp:{i}"] = _ramp_part(r)
+    for i, b in enumerate(scenario.boxes):
+        parts[f"box:{i}"] = _box_part(b)
+    return parts
+
+
+def build_scene_mesh(scenario: Scenario) -> trimesh.Trimesh:
+    """The whole scene as one triangle mesh (world frame, z up)."""
+    return trimesh.util.concatenate(list(scene_parts(scenario).values()))

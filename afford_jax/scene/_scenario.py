@@ -1,0 +1,268 @@
+"""Scenario files: a hallway with tables, ramps and boxes, a start pose and path distances.
+
+A scenario is a YAML file validated with pydantic. Every size is in metres,
+every angle in degrees, the world frame is z up with the floor at
+``floor_z``. Canonical files live in ``afford_jax/scenarios/`` (package data);
+the repository's ``scenarios/`` folder holds identical copies for browsing,
+and a test checks that the two agree.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import pydantic
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+SCENARIO_NAMES = ("scenario_1a", "scenario_1b", "scenario_2", "scenario_3", "scenario_4")
+
+_PACKAGE_DIR = Path(__file__).resolve().parent.parent / "scenarios"
+_REPO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
+
+Pos = Annotated[float, Field(gt=0.0)]
+NonNeg = Annotated[float, Field(ge=0.0)]
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+Size2 = tuple[Pos, Pos]
+Size3 = tuple[Pos, Pos, Pos]
+
+
+class _Strict(BaseModel):
+    """Unknown keys are errors, values are not coerced from strings."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Hallway(_Strict):
+    """Floor slab and two side walls, parallel to the hallway's long axis."""
+
+    center: Vec2
+    """Hallway centre (x, y) on the floor, metres."""
+    length: Pos
+    """Length along the long axis, metres."""
+    width: Pos
+    """Distance between the inner faces of the two walls, metres."""
+    yaw_deg: float = 0.0
+    """Direction of the long axis, degrees from +x."""
+    wall_height: Pos = 2.4
+    """Height of the walls above the floor, metres."""
+    wall_thickness: Pos = 0.1
+    """Thickness of walls and floor slab, metres."""
+    end_walls: bool = False
+    """Also close the two short ends with walls."""
+
+
+class Table(_Strict):
+    """A table: a top slab on four legs, with a front apron on the side facing the path."""
+
+    name: str
+    """Name used in ground-truth tables and figures."""
+    center: Vec2
+    """Centre (x, y) of the top, metres."""
+    size: Size2
+    """Top length (along ``yaw_deg``) and depth, metres."""
+    height: Pos
+    """Height of the top surface above the floor, metres."""
+    yaw_deg: float = 0.0
+    """Direction of the top's length axis, degrees from +x."""
+    top_thickness: Pos = 0.03
+    """Thickness of the top slab, metres."""
+    apron_height: NonNeg = 0.12
+    """Height of the vertical front panel below the top (0: none), metres."""
+    leg_size: Pos = 0.05
+    """Side of the square legs, metres."""
+    leg_inset: NonNeg = 0.06
+    """Distance of the legs' outer faces from the top's edges, metres."""
+
+
+class Ramp(_Strict):
+    """An inclined planar slab."""
+
+    center: Vec3
+    """Centre of the slab's top surface (x, y, z), metres."""
+    size: Size3
+    """Length (along ``yaw_deg``, before tilting), width and thickness, metres."""
+    slope_deg: Annotated[float, Field(gt=-90.0, lt=90.0)]
+    """Inclination: the surface rises along +length by this angle, degrees."""
+    yaw_deg: float = 0.0
+    """Direction of the ramp's length axis, degrees from +x."""
+
+
+class Box(_Strict):
+    """An axis-aligned (up to yaw) solid box."""
+
+    center: Vec3
+    """Centre of the box (x, y, z), metres."""
+    size: Size3
+    """Side lengths along the box's yawed x, y and world z, metres."""
+    yaw_deg: float = 0.0
+    """Rotation about z, degrees."""
+
+
+class SensorConfig(_Strict):
+    """Simulated Xtion-like depth sensor and where it is carried along the path."""
+
+    width: Annotated[int, Field(gt=0)] = 160
+    """Horizontal pixels per view."""
+    height: Annotated[int, Field(gt=0)] = 120
+    """Vertical pixels per view."""
+    fov_deg: tuple[Pos, Pos] = (58.0, 45.0)
+    """Horizontal and vertical field of view, degrees."""
+    min_range: Pos = 0.5
+    """Nearest valid depth, metres."""
+    max_range: Pos = 3.5
+    """Farthest valid depth, metres."""
+    noise_k: NonNeg = 1.5e-3
+    """Depth noise sigma = noise_k * depth^2, 1/metre."""
+    dropout_base: Annotated[float, Field(ge=0.0, le=1.0)] = 0.02
+    """Dropout probability at normal incidence."""
+    grazing_start_deg: NonNeg = 60.0
+    """Incidence angle where grazing dropouts begin, degrees."""
+    grazing_end_deg: NonNeg = 85.0
+    """Incidence angle beyond which every ray drops out, degrees."""
+    eye_height: Pos = 1.5
+    """Height of the head-mounted views above the floor, metres."""
+    station_spacing: Pos = 1.5
+    """Distance between viewing stations along the path, metres."""
+    pitch_deg: float = 25.0
+    """Downward pitch of the forward views, degrees."""
+    side_yaw_deg: float = 70.0
+    """Yaw of the side views from the path direction, degrees."""
+    side_pitch_deg: float = 40.0
+    """Downward pitch of the side views, degrees."""
+    overview_height: Pos = 2.1
+    """Height of the extra overview views (a raised sensor over each table), metres."""
+
+
+class Scenario(_Strict):
+    """A hallway scene, a start pose and a straight path (see the module docstring)."""
+
+    name: str
+    """Scenario name, e.g. ``scenario_1a``."""
+    description: str = ""
+    """What the scenario tests."""
+    floor_z: float = 0.0
+    """Height of the floor surface, metres."""
+    start: Vec2
+    """Start of the path (x, y) on the floor, metres."""
+    heading_deg: float = 0.0
+    """Direction of the straight path, degrees from +x."""
+    distances: tuple[Pos, ...] = (2.0, 4.0, 6.0)
+    """Path lengths to plan, metres."""
+    hallway: Hallway
+    """Floor and walls."""
+    tables: tuple[Table, ...] = ()
+    """Tables (support opportunities for the hands)."""
+    ramps: tuple[Ramp, ...] = ()
+    """Inclined slabs."""
+    boxes: tuple[Box, ...] = ()
+    """Solid boxes."""
+    sensor: SensorConfig = SensorConfig()
+    """Simulated capture settings."""
+
+    @property
+    def direction(self) -> np.ndarray:
+        """Unit path direction (cos h, sin h, 0). Shape: (3,)."""
+        h = math.radians(self.heading_deg)
+        return np.array([math.cos(h), math.sin(h), 0.0])
+
+    @property
+    def start_point(self) -> np.ndarray:
+        """Path start on the floor (x, y, floor_z). Shape: (3,)."""
+        return np.array([self.start[0], self.start[1], self.floor_z])
+
+    def ground_truth_tops(self) -> list[dict]:
+        """One record per table top: ``name``, ``center`` (3,) world centre of the top surface,
+        ``size`` (2,) length and depth, ``height`` above the floor, ``z`` world height, ``area`` m^2,
+        ``yaw_deg``, ``lateral`` signed distance of the top's centre from the path line (left > 0)
+        and ``near_edge`` distance of its nearest point from the path line."""
+        out = []
+        d = self.direction
+        left = np.array([-d[1], d[0], 0.0])
+        for t in self.tables:
+            corners = _table_corners(t)
+            rel = corners - self.start_point[:2]
+            lat = rel @ left[:2]
+            near = 0.0 if lat.min() <= 0.0 <= lat.max() else float(np.min(np.abs(lat)))
+            c = np.array([t.center[0], t.center[1], self.floor_z + t.height])
+            out.append(
+                {
+                    "name": t.name,
+                    "center": c,
+                    "size": np.array(t.size, dtype=float),
+                    "height": float(t.height),
+                    "z": float(c[2]),
+                    "area": float(t.size[0] * t.size[1]),
+                    "yaw_deg": float(t.yaw_deg),
+                    "lateral": float((c[:2] - self.start_point[:2]) @ left[:2]),
+                    "near_edge": near,
+                }
+            )
+        return out
+
+
+def _table_corners(t: Table) -> np.ndarray:
+    """Corners (x, y) of a table top. Shape: (4, 2)."""
+    a = math.radians(t.yaw_deg)
+    u = np.array([math.cos(a), math.sin(a)])
+    v = np.array([-u[1], u[0]])
+    half = np.array(t.size) / 2.0
+    c = np.array(t.center)
+    return np.array(
+        [c + su * half[0] * u + sv * half[1] * v for su, sv in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    )
+
+
+def scenario_path(name: str) -> Path:
+    """The YAML file of a shipped scenario (package copy first, then the repository's ``scenarios/``)."""
+    for folder in (_PACKAGE_DIR, _REPO_DIR):
+        p = folder / f"{name}.yaml"
+        if p.is_file():
+            return p
+    raise ValueError(f"unknown scenario {name!r}; available: {', '.join(available_scenarios())}")
+
+
+def available_scenarios() -> tuple[str, ...]:
+    """Names of the shipped scenario files."""
+    names = set()
+    for folder in (_PACKAGE_DIR, _REPO_DIR):
+        if folder.is_dir():
+            names.update(p.stem for p in folder.glob("*.yaml"))
+    return tuple(sorted(names))
+
+
+def load_scenario(name_or_path: str | Path) -> Scenario:
+    """Load and validate a scenario by shipped name (``"scenario_1a"``) or by YAML path.
+
+    Raises ``ValueError`` naming the file and the offending field on a missing field,
+    a wrong type, a non-positive size or an unknown key.
+    """
+    p = Path(name_or_path)
+    if p.suffix.lower() in (".yaml", ".yml") or p.is_file():
+        if not p.is_file():
+            raise ValueError(f"scenario file {str(p)!r} does not exist")
+    else:
+        p = scenario_path(str(name_or_path))
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"scenario file {str(p)!r} is not valid YAML: {e}") from e
+    if not isinstance(data, dict):
+        raise ValueError(f"scenario file {str(p)!r} must hold a mapping at the top level")
+    return parse_scenario(data, source=str(p))
+
+
+def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
+    """Validate a scenario given as a mapping (as read from YAML)."""
+    try:
+        return Scenario.model_validate(data)
+    except pydantic.ValidationError as e:
+        lines = []
+        for err in e.errors():
+            loc = ".".join(str(x) for x in err["loc"]) or "<root>"
+            lines.append(f"field '{loc}': {err['msg']}")
+        raise ValueError(f"scenario file {source!r} is invalid: " + "; ".join(lines)) from None
