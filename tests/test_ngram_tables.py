@@ -136,3 +136,19 @@ def test_same_seed_same_scores(models):
     b = train_ngram(_corpus(), 5, "interpolated").to_tables(POSES)
     hist = _random_ids(model, len(POSES), 16, seed=2)
     np.testing.assert_array_equal(np.asarray(score_next(a, hist)), np.asarray(score_next(b, hist)))
+
+
+def test_usable_inside_another_jitted_kernel(models):
+    model = models[("interpolated", 5)]
+    tables = model.to_tables(POSES)
+    hist = _random_ids(model, len(POSES), 8, seed=5)
+
+    @jax.jit
+    def best_next(t, h):  # what a planner expansion does: score, then pick
+        s = score_next(t, h)
+        return s.argmax(axis=1), s.max(axis=1) + score_end(t, h)
+
+    idx, _ = best_next(tables, hist)
+    np.testing.assert_array_equal(
+        np.asarray(idx), np.asarray(score_next(tables, hist)).argmax(axis=1)
+    )
