@@ -5,9 +5,11 @@ Token ids: ``0..P-1`` are the poses in ``pose_names`` order, ``P`` is ``<s>``,
 every prefix of a longer one, so chains never break) gets a dense id within
 its order: the rank of its key ``key = id(prefix) * V + last`` in a sorted
 int32 array, where a unigram's id is its token id. A context of length j is
-found by j-1 ``searchsorted`` steps along its prefixes, and the n-grams
-(context, w) for all P poses by one ``searchsorted`` of a (B, P) key array per
-order. Backoff runs through the orders from low to high, each order
+found by j-1 ``searchsorted`` steps along its prefixes (B lookups each). The
+n-grams (context, w) for all P poses come from one row gather per order: a
+dense (contexts + 1, V) table of log10 p (1.0 where not listed); an order too
+large to be dense (over ``_DENSE_MAX_CELLS``) is searched instead, one
+``searchsorted`` of a (B, P) key array. Backoff runs through the orders from low to high, each order
 overriding the lower estimate where its n-gram is listed::
 
     S_1(w) = log p(w);   S_k(w) = log p(c_k w) if listed else log bow(c_k) + S_{k-1}(w)
