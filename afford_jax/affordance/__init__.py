@@ -1,0 +1,92 @@
+"""Support affordances: Dempster-Shafer belief functions, pose samplings, the support cloud and its index.
+
+The paper's Section III-A and III-C (eqs. 1, 4-6): primitives -> pose samplings
+S_p -> Theta_Support = G-Platform AND Horizontal AND Fixed -> the support point
+cloud P = {t(x) : E(Theta_Support(x)) > lam} -> a uniform-grid index for radius
+queries inside jitted kernels. See docs/affordance.md for every modelling choice.
+"""
+
+from afford_jax.affordance._belief import (
+    belief,
+    conjunction,
+    dempster,
+    expectation,
+    masses,
+    plausibility,
+    soft_threshold,
+    support_evidence,
+    threshold_evidence,
+    vacuous,
+)
+from afford_jax.affordance._functions import (
+    fixed_belief,
+    horizontal_belief,
+    platform_belief,
+    primitive_belief,
+    support_belief,
+)
+from afford_jax.affordance._geometry import (
+    PrimitiveArrays,
+    pack_primitives,
+    polygon_signed_distance,
+)
+from afford_jax.affordance._grid import (
+    GridIndex,
+    RadiusResult,
+    build_index,
+    radius_query,
+    radius_query_ckdtree,
+    radius_query_jit,
+)
+from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
+from afford_jax.affordance._plot import plot_support
+from afford_jax.affordance._reference import polygon_sdf_numpy, sample_beliefs_numpy
+from afford_jax.affordance._sampling import (
+    SampleBeliefs,
+    SampleGrid,
+    SupportCloud,
+    make_grid,
+    sample_beliefs,
+    support_affordances,
+    yaw_angles,
+)
+
+__all__ = [
+    "GridIndex",
+    "RadiusResult",
+    "build_index",
+    "plot_support",
+    "polygon_sdf_numpy",
+    "radius_query",
+    "radius_query_ckdtree",
+    "radius_query_jit",
+    "sample_beliefs_numpy",
+    "EFFECTORS",
+    "AffordanceParams",
+    "BeliefParams",
+    "PrimitiveArrays",
+    "SampleBeliefs",
+    "SampleGrid",
+    "SupportCloud",
+    "belief",
+    "conjunction",
+    "dempster",
+    "expectation",
+    "fixed_belief",
+    "horizontal_belief",
+    "make_grid",
+    "masses",
+    "pack_primitives",
+    "plausibility",
+    "platform_belief",
+    "polygon_signed_distance",
+    "primitive_belief",
+    "sample_beliefs",
+    "soft_threshold",
+    "support_affordances",
+    "support_belief",
+    "support_evidence",
+    "threshold_evidence",
+    "vacuous",
+    "yaw_angles",
+]
