@@ -10,6 +10,12 @@ from afford_jax.scene._capture import (
 )
 from afford_jax.scene._cloud_io import CLOUD_SUFFIXES, CloudInfo, load_cloud, save_cloud
 from afford_jax.scene._extract import extract_primitives, find_floor
+from afford_jax.scene._figures import (
+    interactive_view,
+    plot_cloud,
+    plot_primitives,
+    save_scene_figures,
+)
 from afford_jax.scene._mesh import build_scene_mesh, scene_parts
 from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
@@ -44,11 +50,15 @@ __all__ = [
     "capture_views",
     "extract_primitives",
     "find_floor",
+    "interactive_view",
     "load_cloud",
     "load_scenario",
     "look_view",
     "parse_scenario",
+    "plot_cloud",
+    "plot_primitives",
     "save_cloud",
+    "save_scene_figures",
     "scenario_path",
     "scenario_views",
     "scene_parts",

@@ -1,0 +1,185 @@
+"""Primitive extraction against the scenarios' ground truth and against reference fits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.linalg
+import shapely
+from scipy.spatial.transform import Rotation
+
+from afford_jax.scene import (
+    SCENARIO_NAMES,
+    Primitive,
+    capture,
+    extract_primitives,
+    find_floor,
+    load_scenario,
+    parse_scenario,
+)
+
+
+@pytest.fixture(scope="module")
+def extracted():
+    out = {}
+    for name in SCENARIO_NAMES:
+        sc = load_scenario(name)
+        pts = capture(sc, seed=0)
+        out[name] = (sc, pts, extract_primitives(pts, seed=0))
+    return out
+
+
+def _tops_matching(prims: list[Primitive], top: dict) -> list[Primitive]:
+    """Horizontal primitives whose centroid lies over the ground-truth top, near its height."""
+    c = top["center"]
+    half = max(top["size"]) / 2
+    return [
+        p
+        for p in prims
+        if p.normal[2] > 0.95
+        and np.linalg.norm(p.centroid[:2] - c[:2]) < half
+        and abs(p.centroid[2] - c[2]) < 0.1
+    ]
+
+
+@pytest.mark.parametrize("name", SCENARIO_NAMES)
+def test_table_tops_match_ground_truth(extracted, name):
+    sc, _, prims = extracted[name]
+    for top in sc.ground_truth_tops():
+        match = _tops_matching(prims, top)
+        assert len(match) == 1, (name, top["name"], len(match))  # exactly one primitive per top
+        p = match[0]
+        assert abs(p.centroid[2] - top["z"]) < 0.02  # the brief's 2 cm
+        assert abs(p.area - top["area"]) / top["area"] < 0.15  # the brief's 15 %
+        # basis[0] runs along the longer side, extents are (long, short).
+        assert p.extents[0] >= p.extents[1]
+        yaw = np.radians(top["yaw_deg"])
+        assert abs(p.basis[0] @ [np.cos(yaw), np.sin(yaw), 0.0]) > 0.99  # within ~8 deg
+    floor = find_floor(prims)
+    assert abs(floor.centroid[2] - sc.floor_z) < 0.02  # same 2 cm as for tops
+    assert floor.normal[2] > 0.999
+
+
+@pytest.mark.parametrize("name", ["scenario_2", "scenario_4"])
+def test_same_seed_same_primitives(extracted, name):
+    sc, pts, prims = extracted[name]
+    again = extract_primitives(capture(sc, seed=0), seed=0)
+    assert len(again) == len(prims)
+    for a, b in zip(prims, again, strict=True):
+        np.testing.assert_array_equal(a.centroid, b.centroid)
+        np.testing.assert_array_equal(a.boundary, b.boundary)
+        np.testing.assert_array_equal(a.inliers, b.inliers)
+
+
+def test_primitive_contract_against_references(extracted):
+    _, pts, prims = extracted["scenario_3"]
+    for p in prims:
+        assert abs(np.linalg.norm(p.normal) - 1) < 1e-9  # unit vectors, float64 rounding
+        np.testing.assert_allclose(p.basis @ p.basis.T, np.eye(2), atol=1e-9)  # orthonormal rows
+        np.testing.assert_allclose(
+            np.cross(p.basis[0], p.basis[1]), p.normal, atol=1e-9
+        )  # n = u x v
+        # The boundary is counter-clockwise: shapely's signed area is positive and equals `area`.
+        ring = shapely.LinearRing(p.boundary)
+        assert ring.is_ccw
+        assert abs(shapely.Polygon(p.boundary).area - p.area) < 1e-9  # same shoelace formula
+        assert p.n_inliers == len(p.inliers) and np.all(np.diff(p.inliers) > 0)
+    # Reference plane fit: least squares z = a x + b y + c (scipy) on a table top's inliers.
+    top = next(p for p in prims if p.normal[2] > 0.95 and p.centroid[2] > 0.5)
+    q = pts[top.inliers]
+    coef = scipy.linalg.lstsq(np.c_[q[:, :2], np.ones(len(q))], q[:, 2])[0]
+    n_ref = np.array([-coef[0], -coef[1], 1.0]) / np.linalg.norm([-coef[0], -coef[1], 1.0])
+    assert np.degrees(np.arccos(min(1.0, n_ref @ top.normal))) < 1.0  # voxel means vs raw points
+    z_ref = coef[0] * top.centroid[0] + coef[1] * top.centroid[1] + coef[2]
+    assert (
+        abs(z_ref - top.centroid[2]) < 0.005
+    )  # raw-point vs voxel-mean fit: noise ~ 3 mm at 1.5 m
+    # Reference hull area: shapely's convex hull of the inliers projected into the plane.
+    uv = (q - top.centroid) @ top.basis.T
+    hull_ref = shapely.MultiPoint(uv).convex_hull.area
+    assert (
+        top.area <= hull_ref + 1e-9 and top.area > 0.9 * hull_ref
+    )  # voxel means sit inside the raw hull
+
+
+def test_rotated_shifted_user_cloud(extracted):
+    # Any heading and a floor not at z = 0: rotate scenario 3 about z by 37 deg and lift it by 0.4 m.
+    sc, pts, prims = extracted["scenario_3"]
+    rot = Rotation.from_euler("z", 37, degrees=True)
+    moved = rot.apply(pts) + [1.0, -2.0, 0.4]
+    got = extract_primitives(moved, seed=0)
+    floor = find_floor(got)
+    assert abs(floor.centroid[2] - 0.4) < 0.02  # 2 cm, as for the scenarios
+    for top in sc.ground_truth_tops():
+        t = dict(top, center=rot.apply(top["center"]) + [1.0, -2.0, 0.4])
+        t["z"] = t["center"][2]
+        match = _tops_matching(got, t)
+        assert len(match) == 1
+        assert abs(match[0].area - top["area"]) / top["area"] < 0.15  # the brief's 15 %
+
+
+def test_two_coplanar_patches_and_a_ramp():
+    # Synthetic cloud: two 1 x 0.6 m rectangles at z = 0.8, 0.1 m apart, plus a 30 deg ramp.
+    rng = np.random.default_rng(0)
+    a = np.c_[rng.uniform(0, 1, (6000, 2)) * [1.0, 0.6], np.full(6000, 0.8)]
+    b = a + [1.1, 0, 0]
+    s = np.radians(30)
+    uv = rng.uniform(0, 1, (8000, 2)) * [1.5, 1.0]
+    ramp = np.c_[uv[:, 0] * np.cos(s), uv[:, 1] + 2.0, uv[:, 0] * np.sin(s)]
+    pts = np.vstack([a, b, ramp]) + rng.normal(0, 0.002, (20000, 3))
+    prims = extract_primitives(pts, seed=1)
+    flat = sorted((p for p in prims if p.normal[2] > 0.99), key=lambda p: p.centroid[0])
+    assert len(flat) == 2
+    for p, x0 in zip(flat, (0.5, 1.6), strict=True):
+        assert (
+            abs(p.centroid[0] - x0) < 0.02 and abs(p.area - 0.6) / 0.6 < 0.1
+        )  # voxel edge loss < 10 %
+    tilted = [p for p in prims if 0.5 < p.normal[2] < 0.99]
+    assert len(tilted) == 1
+    n_ref = np.array([-np.sin(s), 0.0, np.cos(s)])
+    assert np.degrees(np.arccos(tilted[0].normal @ n_ref)) < 1.0  # 2 mm noise over 1.5 m: << 1 deg
+
+
+def test_ramp_scenario_is_found():
+    d = {
+        "name": "ramp",
+        "start": [0.0, 0.0],
+        "distances": [3.0],
+        "hallway": {"center": [2.0, 0.0], "length": 6.0, "width": 2.8},
+        "ramps": [{"center": [2.5, 0.0, 0.45], "size": [1.8, 1.0, 0.1], "slope_deg": 30.0}],
+    }
+    sc = parse_scenario(d)
+    prims = extract_primitives(capture(sc, seed=0), seed=0)
+    s = np.radians(30)
+    n_ref = np.array([-np.sin(s), 0.0, np.cos(s)])
+    best = max(prims, key=lambda p: p.normal @ n_ref)
+    assert np.degrees(np.arccos(min(1.0, best.normal @ n_ref))) < 2.0  # depth noise, partial view
+
+
+def test_bad_input_raises():
+    with pytest.raises(ValueError, match="empty"):
+        extract_primitives(np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="at least 3"):
+        extract_primitives(np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        extract_primitives(np.zeros((10, 2)))
+    with pytest.raises(ValueError, match="non-finite"):
+        extract_primitives(np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [np.nan, 0, 0]]))
+    with pytest.raises(ValueError, match="voxel"):
+        extract_primitives(np.random.default_rng(0).random((100, 3)), voxel=-1.0)
+    with pytest.raises(ValueError, match="hull"):
+        extract_primitives(np.random.default_rng(0).random((100, 3)), hull="alpha")
+    # Points that span no plane give a well-defined empty result, not NaN.
+    line = np.c_[np.linspace(0, 1, 500), np.zeros(500), np.zeros(500)]
+    assert extract_primitives(line) == []
+    with pytest.raises(ValueError, match="no floor"):
+        find_floor([])
+
+
+def test_concave_hull_option(extracted):
+    _, pts, prims = extracted["scenario_1a"]
+    con = extract_primitives(pts, seed=0, hull="concave")
+    assert len(con) == len(prims)
+    for a, b in zip(prims, con, strict=True):
+        assert b.area <= a.area + 1e-9  # a concave hull lies inside the convex hull
+        assert shapely.LinearRing(b.boundary).is_ccw

@@ -1,0 +1,101 @@
+"""Cloud files: round trips through every format, non-finite points dropped and counted, bad files."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+
+from afford_jax.scene import (
+    CLOUD_SUFFIXES,
+    extract_primitives,
+    interactive_view,
+    load_cloud,
+    plot_cloud,
+    plot_primitives,
+    save_cloud,
+)
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    return np.random.default_rng(0).uniform(-3, 3, (500, 3))
+
+
+@pytest.mark.parametrize("suffix", CLOUD_SUFFIXES)
+def test_round_trip(tmp_path, cloud, suffix):
+    p = save_cloud(tmp_path / f"c{suffix}", cloud)
+    got, info = load_cloud(p, return_info=True)
+    # .xyz keeps 6 decimals and open3d's .pcd stores float32 (|x| <= 3: error <= 2e-7);
+    # .ply (doubles) and .npy are exact.
+    atol = 5e-7 if suffix in (".xyz", ".pcd") else 0.0
+    np.testing.assert_allclose(got, cloud, atol=atol, rtol=0)
+    assert info.n_read == 500 and info.n_dropped == 0
+
+
+def test_ply_read_by_open3d_itself(tmp_path, cloud):
+    # open3d is the reference reader for the files we write.
+    p = save_cloud(tmp_path / "c.ply", cloud)
+    ref = np.asarray(o3d.io.read_point_cloud(str(p)).points)
+    np.testing.assert_array_equal(load_cloud(p), ref)
+
+
+@pytest.mark.parametrize("suffix", [".npy", ".xyz", ".pcd"])
+def test_non_finite_points_dropped_and_counted(tmp_path, cloud, suffix):
+    bad = cloud.copy()
+    bad[[3, 10, 42], [0, 1, 2]] = [np.nan, np.inf, -np.inf]
+    p = tmp_path / f"bad{suffix}"
+    if suffix == ".npy":
+        np.save(p, bad)
+    elif suffix == ".xyz":
+        np.savetxt(p, bad)
+    else:
+        pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(bad))
+        o3d.io.write_point_cloud(str(p), pcd, write_ascii=True)
+    got, info = load_cloud(p, return_info=True)
+    assert info.n_dropped == 3 and info.n_read == 500
+    np.testing.assert_allclose(
+        got, np.delete(cloud, [3, 10, 42], axis=0), atol=1e-6
+    )  # ascii pcd: 6+ digits
+
+
+def test_bad_files(tmp_path):
+    with pytest.raises(ValueError, match="unsupported"):
+        load_cloud(tmp_path / "c.obj")
+    with pytest.raises(ValueError, match="does not exist"):
+        load_cloud(tmp_path / "missing.ply")
+    np.save(tmp_path / "empty.npy", np.zeros((0, 3)))
+    with pytest.raises(ValueError, match="empty"):
+        load_cloud(tmp_path / "empty.npy")
+    np.save(tmp_path / "two.npy", np.zeros((2, 3)))
+    with pytest.raises(ValueError, match="at least 3"):
+        load_cloud(tmp_path / "two.npy")
+    np.save(tmp_path / "nan.npy", np.full((10, 3), np.nan))
+    with pytest.raises(ValueError, match="10 non-finite"):
+        load_cloud(tmp_path / "nan.npy")
+    np.save(tmp_path / "flat.npy", np.zeros((10, 2)))
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        load_cloud(tmp_path / "flat.npy")
+    (tmp_path / "junk.xyz").write_text("a b c\n")
+    with pytest.raises(ValueError, match="x y z"):
+        load_cloud(tmp_path / "junk.xyz")
+    (tmp_path / "empty.ply").write_bytes(b"")
+    with pytest.raises(ValueError, match="empty"):
+        load_cloud(tmp_path / "empty.ply")
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        save_cloud(tmp_path / "x.ply", np.zeros((3, 2)))
+
+
+def test_figures_write_png_and_html(tmp_path):
+    rng = np.random.default_rng(0)
+    pts = np.c_[rng.uniform(0, 2, (3000, 2)), np.zeros(3000)]
+    prims = extract_primitives(pts, seed=0)
+    plot_cloud(pts, tmp_path / "cloud.png")
+    plot_primitives(prims, tmp_path / "prims.png", start=(0.0, 1.0), distance=2.0)
+    for n in ("cloud.png", "prims.png"):
+        assert (tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fig = interactive_view(pts, prims, start=(0.0, 1.0), distance=2.0, html=tmp_path / "v.html")
+    assert len(fig.data) == 1 + len(prims) + 1
+    assert (tmp_path / "v.html").stat().st_size > 0
+    with pytest.raises(ValueError, match="no primitives"):
+        plot_primitives([])
