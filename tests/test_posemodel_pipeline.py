@@ -1,0 +1,128 @@
+"""Synthetic demonstrations, segmentation, MMM reader and the learning pipeline on ARMAR-4.
+
+A handful of short motions only (the full 137-motion corpus is built by `afford-jax poses`).
+"""
+
+import numpy as np
+import pytest
+
+from afford_jax.posemodel import (
+    NEUTRAL_POSE,
+    analyse_motion,
+    build_pose_models,
+    demonstration_targets,
+    detect_contacts,
+    read_mmm,
+    retarget,
+    tokens_from_mmm_folder,
+    write_mmm,
+)
+from afford_jax.posemodel._kinematics import body_model
+from afford_jax.robot import Robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.load("armar4")
+
+
+@pytest.fixture(scope="module")
+def body(robot):
+    return body_model(robot)
+
+
+@pytest.fixture(scope="module")
+def motions(robot, body):
+    return retarget(robot, demonstration_targets(body, n_motions=4, seed=3, length=3.0))
+
+
+@pytest.fixture(scope="module")
+def analyses(robot, motions):
+    return [analyse_motion(robot, m) for m in motions]
+
+
+def test_demonstrations_are_deterministic_and_mirrored(body):
+    a = demonstration_targets(body, n_motions=3, seed=7, length=3.0)
+    b = demonstration_targets(body, n_motions=3, seed=7, length=3.0)
+    assert [d.name for d in a] == ["synthetic_000", "synthetic_001", "synthetic_000_mirror"]
+    for x, y in zip(a, b, strict=False):
+        np.testing.assert_array_equal(x.ee, y.ee)
+        np.testing.assert_array_equal(x.contact, y.contact)
+    np.testing.assert_array_equal(a[2].root_pos[:, 1], -a[0].root_pos[:, 1])
+    with pytest.raises(ValueError, match="n_motions"):
+        demonstration_targets(body, n_motions=0)
+
+
+def test_segmentation_recovers_generated_contacts(motions, analyses):
+    frames = sum(len(m.t) for m in motions)
+    agree = sum(
+        (an.contact == m.contact).all(axis=1).sum()
+        for m, an in zip(motions, analyses, strict=False)
+    )
+    assert agree / frames >= 0.95  # the issue's acceptance threshold
+    for an in analyses:
+        assert an.phases[0].support == "LFRF" and an.phases[-1].support == "LFRF"
+
+
+def test_detect_contacts_bad_input():
+    with pytest.raises(ValueError, match="shape"):
+        detect_contacts(np.zeros((5, 3)), 0.1, np.zeros((0, 5)))
+    with pytest.raises(ValueError, match="non-finite"):
+        detect_contacts(np.full((5, 4, 3), np.nan), 0.1, np.zeros((0, 5)))
+    with pytest.raises(ValueError, match="dt"):
+        detect_contacts(np.zeros((5, 4, 3)), 0.0, np.zeros((0, 5)))
+
+
+def test_pipeline_on_a_few_motions(robot, motions):
+    models = build_pose_models(robot, motions, seed=0)
+    vocab = models.vocabulary
+    assert NEUTRAL_POSE in vocab.names
+    np.testing.assert_array_equal(vocab.q[vocab.index(NEUTRAL_POSE)], robot.neutral)
+    for sent in models.sentences:
+        assert sent[0] == NEUTRAL_POSE and sent[-1] == NEUTRAL_POSE
+        assert all(t in set(vocab.names) for t in sent)
+    again = build_pose_models(robot, motions, seed=0)
+    assert again.sentences == models.sentences  # determinism under seed
+    np.testing.assert_array_equal(again.vocabulary.q, vocab.q)
+    assert models.translation.table.shape == (len(vocab.names),) * 2
+
+
+@pytest.mark.parametrize("version", ["legacy", "2.0"])
+def test_mmm_round_trip_and_tokens(tmp_path, robot, motions, version):
+    m = motions[0]
+    # Write only the leg and arm joints, plus one joint the robot does not have.
+    joints = list(robot.joint_names[:22]) + ["BLNx_joint"]
+    q = np.c_[m.q[:, :22], np.zeros(len(m.t))]
+    path = tmp_path / version / f"{m.name}.xml"
+    path.parent.mkdir()
+    write_mmm(type(m)(m.name, m.t, m.root, q, m.boxes), joints, path, version=version)
+    text = path.read_text()
+    assert "<RootPosition>" in text
+    # Millimetres in the file: the root height (~1 m) appears as ~1000.
+    first = text.split("<RootPosition>")[1].split("<")[0].split()
+    assert float(first[2]) == pytest.approx(m.root[0, 2] * 1e3, rel=1e-6)  # printed with 9 digits
+    read = read_mmm(path, robot, m.boxes)
+    assert read.unknown_joints == ("BLNx_joint",)
+    assert set(read.missing_joints) == set(robot.joint_names[22:])
+    np.testing.assert_allclose(read.motion.q[:, :22], m.q[:, :22], atol=1e-7)  # 9 printed digits
+    np.testing.assert_allclose(
+        read.motion.q[:, 22:], np.broadcast_to(robot.neutral[22:], (len(m.t), 30))
+    )
+    # Quaternion sign is free: compare the rotations, 1e-6 for the printed rpy.
+    dots = np.abs((read.motion.root[:, 3:] * m.root[:, 3:]).sum(1))
+    np.testing.assert_allclose(dots, 1.0, atol=1e-6)
+    np.testing.assert_allclose(read.motion.root[:, :3], m.root[:, :3], atol=1e-6)
+    sents = tokens_from_mmm_folder(path.parent, robot=robot, surfaces=m.boxes)
+    assert len(sents) == 1 and sents[0][0] == NEUTRAL_POSE and sents[0][-1] == NEUTRAL_POSE
+
+
+def test_mmm_bad_input(tmp_path, robot):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<Nope/>")
+    with pytest.raises(ValueError, match="not an MMM file"):
+        read_mmm(bad, robot)
+    bad.write_text("<MMM><Motion name='x'><MotionFrames></MotionFrames></Motion></MMM>")
+    with pytest.raises(ValueError, match="frames"):
+        read_mmm(bad, robot)
+    with pytest.raises(ValueError, match="MMM folder"):
+        tokens_from_mmm_folder(tmp_path / "empty_missing", robot=robot)

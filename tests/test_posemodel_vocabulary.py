@@ -1,0 +1,111 @@
+"""The shipped ARMAR-4 vocabulary and models: counts, symmetry, neutral pose, FK consistency.
+
+FK is checked against pytorch-kinematics (the reference), not against afford_jax.robot.
+"""
+
+import numpy as np
+import pytest
+import pytorch_kinematics as pk
+import torch
+
+from afford_jax.posemodel import (
+    NEUTRAL_POSE,
+    SUPPORT_POSES,
+    load_default_model,
+    load_translation_model,
+    load_vocabulary,
+    mirror_points,
+    mirror_support,
+    synthetic_token_corpus,
+)
+from afford_jax.robot import EE_NAMES, Robot
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.load("armar4")
+
+
+@pytest.fixture(scope="module")
+def vocab(robot):
+    return load_vocabulary("armar4", robot)
+
+
+def test_counts_per_support_pose(vocab):
+    for s in SUPPORT_POSES:
+        assert 8 <= len(vocab.of_support(s)) <= 16, s
+    assert 100 <= len(vocab.names) <= 120  # "about 111" as in the paper
+
+
+def test_neutral_pose(vocab, robot):
+    i = vocab.index(NEUTRAL_POSE)
+    np.testing.assert_array_equal(vocab.q[i], robot.neutral)
+    assert vocab.root_height[i] == pytest.approx(
+        robot.neutral_root_height, abs=1e-6
+    )  # float32 file
+    assert vocab.support[i].tolist() == [e in ("LF", "RF") for e in EE_NAMES]
+
+
+def test_left_right_symmetry(vocab):
+    tol = 2 * vocab.ik_err.max() + 1e-4  # both sides solved by IK apart, float32 storage
+    for i, name in enumerate(vocab.names):
+        j = vocab.mirror[i]
+        assert vocab.mirror[j] == i
+        assert mirror_support(name).split("_")[0] == vocab.names[j].split("_")[0]
+        if name.split("_")[0] != mirror_support(name).split("_")[0]:
+            assert vocab.names[j] == mirror_support(name)  # matching indices across supports
+        np.testing.assert_allclose(mirror_points(vocab.ee_rel[i]), vocab.ee_rel[j], atol=tol)
+
+
+def test_contact_points_fk_consistent_with_pytorch_kinematics(vocab, robot):
+    chain = pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
+    order = [list(robot.joint_names).index(n) for n in chain.get_joint_parameter_names()]
+    fk = chain.forward_kinematics(torch.as_tensor(vocab.q[:, order]))
+    for e, ee in enumerate(EE_NAMES):
+        m = fk[robot.ee_link[ee]].get_matrix().numpy()
+        local = m[:, :3, :3] @ robot.ee_offset[ee] + m[:, :3, 3]
+        for i in range(len(vocab.names)):
+            root = robot.root_pose(np.array([0.0, 0.0, vocab.root_height[i]]), 0.0)
+            w, x, y, z = root[3:]
+            rot = np.array(
+                [
+                    [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+                ]
+            )
+            world = rot @ local[i] + root[:3]
+            np.testing.assert_allclose(
+                world, vocab.ee_rel[i, e], atol=1e-4
+            )  # float32 kernels/files
+
+
+def test_contact_feet_on_the_floor_and_hands_at_table_height(vocab, robot):
+    foot_z = vocab.ee_rel[
+        vocab.index(NEUTRAL_POSE), [EE_NAMES.index("LF"), EE_NAMES.index("RF")], 2
+    ]
+    for e, ee in enumerate(EE_NAMES):
+        on = vocab.support[:, e]
+        if ee in ("LF", "RF"):
+            np.testing.assert_allclose(
+                vocab.ee_rel[on, e, 2], foot_z[e - 2], atol=5e-3
+            )  # IK tolerance
+        else:
+            z = vocab.ee_rel[on, e, 2]
+            assert (z > 0.6).all() and (z < 1.05).all()  # on tables/rails of 0.65-1.0 m
+
+
+def test_models_ship_and_agree_with_the_vocabulary(vocab):
+    translation = load_translation_model("armar4")
+    assert list(translation.names) == list(vocab.names)
+    assert translation.table.dtype == np.float32 and np.isfinite(translation.table).all()
+    corpus = synthetic_token_corpus()
+    assert len(corpus) == 137
+    assert all(s[0] == NEUTRAL_POSE and s[-1] == NEUTRAL_POSE for s in corpus)
+    model = load_default_model()
+    assert model.order == 5
+    assert set(vocab.names) >= {t for s in corpus for t in s}
+    with pytest.raises(ValueError, match="available"):
+        load_vocabulary("nobody")
+    with pytest.raises(ValueError, match="available"):
+        load_translation_model("nobody")
