@@ -20,6 +20,7 @@ from afford_jax.affordance._belief import (
 )
 from afford_jax.affordance._functions import (
     fixed_belief,
+    height_evidence,
     horizontal_belief,
     platform_belief,
     primitive_belief,
@@ -73,6 +74,7 @@ __all__ = [
     "dempster",
     "expectation",
     "fixed_belief",
+    "height_evidence",
     "horizontal_belief",
     "make_grid",
     "masses",

@@ -12,12 +12,14 @@ Choices (grounded in Kaiser et al.'s property and affordance belief functions):
   evidence confirms or stays ignorant, never refutes: a size source (area) and a
   structure source (longest extent: floors, walls) fused by Dempster's rule.
   Small patches keep most mass on ignorance.
-- Theta_G-Platform(x): conjunction of three sources: the effector's rectangular
+- Theta_G-Platform(x): conjunction of the sources: the effector's rectangular
   footprint fits on the polygon at ``x`` (clearance = signed distance to the
   boundary minus the footprint's support function along the nearest edge's
   outward normal, soft threshold 0 -> ``margin_full``), the effector's contact
   axis (its z column) against the surface normal, and contact (distance of
-  ``t(x)`` from the plane).
+  ``t(x)`` from the plane); and, for the hand only, its working height above
+  the floor (a reach prior: hands support on furniture, not on the floor; the
+  foot has no height rule, ``height_band: null``).
 - The pose frame: columns ``x_e, y_e`` span the footprint (half-sizes along
   them), ``z_e`` points out of the palm or sole, i.e. along the surface normal
   in contact.
@@ -34,6 +36,7 @@ from afford_jax.affordance._belief import (
     conjunction,
     dempster,
     masses,
+    soft_threshold,
     support_evidence,
     threshold_evidence,
 )
@@ -70,6 +73,15 @@ def footprint_support(half_size: Array, direction: Array, ax: Array, ay: Array) 
     )
 
 
+def height_evidence(z: Array, floor_z: Array, params: BeliefParams) -> Array:
+    """Evidence that height ``z`` above the floor is in the effector's working band. Shape: (..., 3)."""
+    h = z - floor_z
+    b = params.height_band
+    s = jnp.minimum(soft_threshold(h, b[0], b[1]), soft_threshold(h, b[3], b[2]))
+    c = jnp.clip(params.height_certainty, 0.0, 1.0)
+    return masses(c * s * s, c * (1.0 - s) * (1.0 - s))
+
+
 def fit_evidence(clearance: Array, params: BeliefParams) -> Array:
     """Evidence that the footprint fits, from its clearance to the boundary. Shape: (..., 3)."""
     return threshold_evidence(clearance, 0.0, params.margin_full, params.fit_certainty)
@@ -100,7 +112,8 @@ def platform_belief(
     contact = threshold_evidence(
         jnp.abs(height), params.contact_lo, params.contact_hi, params.contact_certainty
     )
-    m = conjunction(fit, conjunction(orient, contact))
+    reach = height_evidence(pos[:, 2], prims.floor_z, params)
+    m = conjunction(conjunction(fit, reach), conjunction(orient, contact))
     finite = jnp.all(jnp.isfinite(position), axis=-1) & jnp.all(
         jnp.isfinite(rotation), axis=(-2, -1)
     )

@@ -49,6 +49,8 @@ class PrimitiveArrays:
     """Longest side of the oriented bounding rectangle, m. Shape: (K,)."""
     valid: Array
     """True for real primitives with finite geometry. Shape: (K,)."""
+    floor_z: Array
+    """Height of the floor: the lowest horizontal primitive of >= 1 m^2 (else the lowest horizontal, else 0). Shape: ()."""
 
 
 def _polygon_area(poly: np.ndarray) -> float:
@@ -125,6 +127,10 @@ def pack_primitives(primitives: Sequence[Primitive], max_edges: int = 64) -> Pri
         area[i] = abs(_polygon_area(poly)) if m >= 3 else 0.0
         extent[i] = float(np.max(ext)) if ext.size else 0.0
         valid[i] = True
+    horizontal = valid & (normal[:, 2] > 0.95)
+    big = horizontal & (area >= 1.0)
+    pick = big if big.any() else horizontal
+    floor_z = float(centroid[pick, 2].min()) if pick.any() else 0.0
     return PrimitiveArrays(
         normal=jnp.asarray(normal),
         centroid=jnp.asarray(centroid),
@@ -134,6 +140,7 @@ def pack_primitives(primitives: Sequence[Primitive], max_edges: int = 64) -> Pri
         area=jnp.asarray(area),
         extent=jnp.asarray(extent),
         valid=jnp.asarray(valid),
+        floor_z=jnp.asarray(floor_z, jnp.float32),
     )
 
 

@@ -57,6 +57,10 @@ class BeliefParams:
     """Certainty of the contact evidence. Shape: ()."""
     half_size: Array
     """Footprint half-sizes along the effector's x and y axes (m). Shape: (2,)."""
+    height_band: Array
+    """Height above the floor: no evidence below [0], full from [1] to [2], none above [3] (m). Shape: (4,)."""
+    height_certainty: Array
+    """Certainty of the height evidence (1 with an unbounded band: neutral). Shape: ()."""
 
 
 @dataclass(frozen=True)
@@ -176,4 +180,23 @@ class AffordanceParams:
             contact_hi=f(g("platform", "contact_hi")),
             contact_certainty=f(g("platform", "contact_certainty")),
             half_size=jnp.asarray(self.half_size(effector), jnp.float32),
+            **self._height(effector),
         )
+
+    def _height(self, effector: str) -> dict[str, Array]:
+        spec = self.raw.get("effectors", {}).get(effector, {})
+        band = spec.get("height_band")
+        if band is None:
+            # An unbounded band with certainty 1 gives (1, 0, 0): neutral under conjunction.
+            band, cert = [-1e4, -1e4 + 1.0, 1e4 - 1.0, 1e4], 1.0
+        else:
+            cert = float(spec.get("height_certainty", 1.0))
+        band = np.asarray(band, dtype=np.float64)
+        if band.shape != (4,) or not np.all(np.isfinite(band)) or np.any(np.diff(band) < 0):
+            raise ValueError(
+                f"affordance parameters: effectors.{effector}.height_band must be 4 ascending lengths"
+            )
+        return {
+            "height_band": jnp.asarray(band, jnp.float32),
+            "height_certainty": jnp.asarray(cert, jnp.float32),
+        }

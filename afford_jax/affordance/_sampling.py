@@ -30,7 +30,12 @@ import numpy as np
 from jax import Array
 
 from afford_jax.affordance._belief import conjunction, expectation, threshold_evidence
-from afford_jax.affordance._functions import fit_evidence, footprint_support, primitive_belief
+from afford_jax.affordance._functions import (
+    fit_evidence,
+    footprint_support,
+    height_evidence,
+    primitive_belief,
+)
 from afford_jax.affordance._geometry import (
     PrimitiveArrays,
     next_pow2,
@@ -136,7 +141,8 @@ def _sample_beliefs(
     contact = threshold_evidence(
         jnp.float32(0.0), params.contact_lo, params.contact_hi, params.contact_certainty
     )
-    platform = conjunction(fit, conjunction(orient, contact))
+    reach = height_evidence(world[:, 2], prims.floor_z, params)[:, None, :]
+    platform = conjunction(conjunction(fit, reach), conjunction(orient, contact))
     support = conjunction(platform, primitive_belief(prims, params)[pid][:, None, :])
     e = expectation(support)
     best = jnp.argmax(e, axis=-1).astype(jnp.int32)

@@ -33,7 +33,12 @@ platform:                 # Theta_G-Platform: the effector's footprint fits on t
 effectors:                # footprint half-sizes along the effector's x and y axes
   hand:
     half_size: [0.04, 0.05]   # palm 0.08 x 0.10 m
+    # Working height of the hand above the floor (lowest large horizontal
+    # primitive): no evidence below 0.3 m or above 1.6 m, full in 0.5-1.3 m.
+    height_band: [0.3, 0.5, 1.3, 1.6]
+    height_certainty: 0.95
   foot:
     half_size: [0.125, 0.05]  # sole 0.25 x 0.10 m
+    height_band: null         # feet stand on any fixed horizontal surface: no height rule
 
 lam: 0.5                  # default threshold on E(Theta_Support) for the point cloud (eq. 6)
