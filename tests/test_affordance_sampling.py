@@ -229,7 +229,7 @@ def test_degenerate_primitives_well_defined():
         pid = jnp.full((8,), k, jnp.int32)
         e = np.asarray(expectation(support_belief(pa, pid, jnp.asarray(pos), rot, bp)))
         assert np.all(np.isfinite(e)) and np.all((e >= 0) & (e <= 1))
-        grad = jax.grad(lambda p: expectation(support_belief(pa, pid, p, rot, bp)).sum())(
+        grad = jax.grad(lambda p, pid=pid: expectation(support_belief(pa, pid, p, rot, bp)).sum())(
             jnp.asarray(pos)
         )
         assert np.all(np.isfinite(np.asarray(grad)))

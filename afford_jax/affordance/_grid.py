@@ -255,7 +255,9 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     sel_id = jnp.where(mask, sel_id, -1)
     pos = mask & (sel_d2 > 0)
     dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, sel_d2, 1.0)), jnp.where(mask, 0.0, jnp.inf))
-    e = jnp.where(mask, index.expectation[jnp.maximum(sel_id, 0)], 0.0)
+    # One zero slot past the end: padded lanes (and an empty index) gather it.
+    e_all = jnp.pad(index.expectation, (0, 1))
+    e = e_all[jnp.where(mask, sel_id, index.expectation.shape[0])]
     return RadiusResult(idx=sel_id, dist=dist, expectation=e, mask=mask, count=count)
 
 

@@ -1,0 +1,134 @@
+"""Grid index radius queries against scipy's cKDTree.query_ball_point."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from afford_jax.affordance import build_index, radius_query, radius_query_ckdtree, radius_query_jit
+
+M = 16
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    rng = np.random.default_rng(0)
+    # a floor and a table top, as support clouds are: points on horizontal planes, plus some 3D scatter
+    floor = np.c_[rng.uniform(0, 4, (6000, 2)), np.zeros(6000)]
+    table = np.c_[rng.uniform([1, 1], [2.5, 1.7], (3000, 2)), np.full(3000, 0.75)]
+    scatter = rng.uniform([0, 0, 0], [4, 2, 1.5], (1000, 3))
+    pts = np.vstack([floor, table, scatter]).astype(np.float32)
+    e = rng.uniform(0, 1, len(pts)).astype(np.float32)
+    q = np.vstack([pts[rng.choice(len(pts), 200)] + rng.normal(0, 0.05, (200, 3)),
+                   rng.uniform([-0.5, -0.5, -0.3], [4.5, 2.5, 1.8], (200, 3))]).astype(np.float32)  # fmt: skip
+    return pts, e, q
+
+
+def _check_against_ckdtree(pts, e, q, radius, res):
+    tree = cKDTree(pts.astype(np.float64))
+    lists = tree.query_ball_point(q.astype(np.float64), radius)
+    idx, dist = np.asarray(res.idx), np.asarray(res.dist)
+    count, mask = np.asarray(res.count), np.asarray(res.mask)
+    for i, nb in enumerate(lists):
+        nb = np.asarray(nb, np.int64)
+        d = np.linalg.norm(pts[nb].astype(np.float64) - q[i], axis=1)
+        # float32 distances: points within 1e-5 m of the sphere may fall either side
+        assert abs(count[i] - len(nb)) <= np.sum(np.abs(d - radius) < 1e-5)
+        order = np.lexsort((nb, d))
+        k = min(len(nb), M)
+        assert mask[i].sum() == min(count[i], M)
+        assert np.all(idx[i, mask[i].sum() :] == -1)
+        if not np.any(np.abs(d - radius) < 1e-5):
+            np.testing.assert_array_equal(idx[i, :k], nb[order][:k])
+            # float32 coordinates of a few metres
+            np.testing.assert_allclose(dist[i, :k], d[order][:k], atol=2e-6)
+            np.testing.assert_array_equal(np.asarray(res.expectation)[i, :k], e[nb[order][:k]])
+
+
+@pytest.mark.parametrize("radius", [0.1, 0.25])
+def test_matches_ckdtree(cloud, radius):
+    pts, e, q = cloud
+    index = build_index(pts, e, cell_size=0.25)
+    assert index.stats["dropped"] == 0
+    res = radius_query_jit(index, q, radius, max_candidates=M)
+    _check_against_ckdtree(pts, e, q, radius, res)
+    counts = np.asarray(res.count)
+    assert counts.max() > M and (counts == 0).any()  # past capacity and empty both exercised
+
+
+def test_scipy_path_agrees(cloud):
+    pts, e, q = cloud
+    index = build_index(pts, e, cell_size=0.25)
+    a = radius_query_jit(index, q, 0.2, max_candidates=M)
+    b = radius_query_ckdtree(pts, e, q, 0.2, max_candidates=M)
+    np.testing.assert_array_equal(np.asarray(a.idx), b.idx)
+    np.testing.assert_array_equal(np.asarray(a.count), b.count)
+
+
+def test_ties_by_point_index():
+    # a lattice: many points at exactly equal distances from a lattice query
+    g = np.arange(-3, 4, dtype=np.float32) * 0.05
+    pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    rng = np.random.default_rng(1)
+    perm = rng.permutation(len(pts))
+    pts = pts[perm]
+    q = np.array([[0, 0, 0], [0.05, 0, 0], [0.025, 0.025, 0.0]], np.float32)
+    index = build_index(pts, None, cell_size=0.1)
+    res = radius_query_jit(index, q, 0.08, max_candidates=10)
+    ref = radius_query_ckdtree(pts, None, q, 0.08, max_candidates=10)
+    np.testing.assert_array_equal(np.asarray(res.idx), ref.idx)
+    np.testing.assert_array_equal(np.asarray(res.count), ref.count)
+
+
+def test_traced_inside_another_jit_and_radius_sweep_no_recompile(cloud):
+    pts, e, q = cloud
+    index = build_index(pts, e, cell_size=0.25)
+    traces = []
+
+    @jax.jit
+    def planner_like(index, q, r):
+        traces.append(1)
+        res = radius_query(index, q, r, max_candidates=8)
+        return jnp.where(res.mask, res.expectation + 1.0 - res.dist / r, -jnp.inf).max(-1), res.count
+
+    for r in (0.1, 0.15, 0.2):
+        _, count = planner_like(index, jnp.asarray(q), jnp.float32(r))
+        ref = cKDTree(pts).query_ball_point(q, r, return_length=True)
+        # float32 vs float64 at the sphere
+        assert np.abs(np.asarray(count) - ref).max() <= 1
+    assert len(traces) == 1
+
+
+def test_capped_cell_capacity_counts_dropped(cloud):
+    pts, e, _ = cloud
+    full = build_index(pts, e, cell_size=0.25)
+    capped = build_index(pts, e, cell_size=0.25, cell_capacity=8)
+    lin = np.asarray(full.cell_index)
+    occupancy = (lin >= 0).sum(1)
+    assert int(capped.dropped) == int(np.maximum(occupancy - 8, 0).sum()) > 0
+
+
+def test_bad_input_and_nan_queries(cloud):
+    pts, e, q = cloud
+    index = build_index(pts, e, cell_size=0.25)
+    with pytest.raises(ValueError, match="reach"):
+        radius_query(index, q, 0.5)
+    with pytest.raises(ValueError, match="radius"):
+        radius_query(index, q, float("nan"))
+    with pytest.raises(ValueError, match="shape"):
+        build_index(pts[:, :2])
+    with pytest.raises(ValueError, match="non-finite"):
+        build_index(np.array([[0, 0, np.nan]]))
+    with pytest.raises(ValueError, match="cell_size"):
+        build_index(pts, e, cell_size=0.0)
+    with pytest.raises(ValueError, match="expectation"):
+        build_index(pts, e[:5])
+    bad = np.array([[np.nan, 0, 0], [1e30, 0, 0], [np.inf, 1, 1]], np.float32)
+    res = radius_query_jit(index, bad, 0.2, max_candidates=4)
+    assert np.all(np.asarray(res.count) == 0) and not np.asarray(res.mask).any()
+    empty = build_index(np.zeros((0, 3)), None, cell_size=0.25)
+    res = radius_query_jit(empty, q[:3], 0.2, max_candidates=4)
+    assert np.all(np.asarray(res.idx) == -1)
