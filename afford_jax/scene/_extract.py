@@ -5,10 +5,11 @@ normals, then iterative one-point RANSAC: each hypothesis is a voxel point and
 its normal; hypotheses are scored on a random subset of the remaining points
 (distance below ``distance`` and normal within ``angle_deg``); the winner is
 refined by least squares on all remaining points. Its inliers are split into
-connected patches on an in-plane grid (so two tables at one height give two
-primitives) and removed from the pool. Each patch becomes a :class:`Primitive`
-with a convex (or concave) hull boundary. All randomness comes from one numpy
-``Generator`` seeded by ``seed``.
+patches connected on the voxel grid (so two tables at one height give two
+primitives) and removed from the pool. Finally, patches that touch on the
+voxel grid and share a plane are merged (one surface cut by two hypotheses).
+Each patch becomes a :class:`Primitive` with a convex (or concave) hull
+boundary. All randomness comes from one numpy ``Generator`` seeded by ``seed``.
 """
 
 from __future__ import annotations
@@ -63,26 +64,68 @@ def _fit_plane(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c, vt[2]
 
 
-def _components(ijk: np.ndarray) -> np.ndarray:
-    """Connected components of occupied voxels with integer keys (K, 3), 26-neighbourhood. Shape: (K,)."""
+def _grid_keys(ijk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Flat keys of voxel grid coordinates (K, 3) and the strides that step one voxel along i, j, k."""
     g = ijk - ijk.min(0) + 1
     dims = g.max(0) + 2
     keys = (g[:, 0] * dims[1] + g[:, 1]) * dims[2] + g[:, 2]
+    return keys, np.array([dims[1] * dims[2], dims[2], 1])
+
+
+def _neighbour_pairs(keys: np.ndarray, strides: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (a, b) of voxels that are 26-neighbours, each pair once."""
     order = np.argsort(keys)
     sk = keys[order]
     rows, cols = [], []
-    for di, dj, dk in _NEIGHBOURS:
-        nb = sk + (di * dims[1] + dj) * dims[2] + dk
+    for off in _NEIGHBOURS:
+        nb = sk + int(np.dot(off, strides))
         pos = np.clip(np.searchsorted(sk, nb), 0, sk.shape[0] - 1)
         hit = sk[pos] == nb
-        rows.append(np.nonzero(hit)[0])
-        cols.append(pos[hit])
-    r, c = np.concatenate(rows), np.concatenate(cols)
-    graph = coo_matrix((np.ones(r.shape[0]), (r, c)), shape=(sk.shape[0],) * 2)
-    _, lab_sorted = connected_components(graph, directed=False)
-    lab = np.empty_like(lab_sorted)
-    lab[order] = lab_sorted
-    return lab
+        rows.append(order[np.nonzero(hit)[0]])
+        cols.append(order[pos[hit]])
+    return np.concatenate(rows), np.concatenate(cols)
+
+
+def _components(ijk: np.ndarray) -> np.ndarray:
+    """Connected components of occupied voxels with integer keys (K, 3), 26-neighbourhood. Shape: (K,)."""
+    keys, strides = _grid_keys(ijk)
+    r, c = _neighbour_pairs(keys, strides)
+    graph = coo_matrix((np.ones(r.shape[0]), (r, c)), shape=(keys.shape[0],) * 2)
+    return connected_components(graph, directed=False)[1]
+
+
+def _merge_coplanar(found, pts, ijk, distance: float, cos_merge: float):
+    """Merge patches that touch on the voxel grid and lie in one plane (a surface that RANSAC cut in
+    two, e.g. when one hypothesis grazed two tables of nearly the same height). Returns new patches."""
+    if len(found) < 2:
+        return found
+    planes = [_fit_plane(pts[v]) for v, _ in found]
+    vox = np.concatenate([v for v, _ in found])
+    lab = np.concatenate([np.full(v.shape[0], k) for k, (v, _) in enumerate(found)])
+    keys, strides = _grid_keys(ijk[vox])
+    a, b = _neighbour_pairs(keys, strides)
+    pairs = np.unique(np.sort(np.stack([lab[a], lab[b]], 1), axis=1), axis=0)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    rows, cols = [], []
+    for i, j in pairs:
+        (ci, ni), (cj, nj) = planes[i], planes[j]
+        if (
+            abs(ni @ nj) > cos_merge
+            and abs((cj - ci) @ ni) < distance
+            and abs((ci - cj) @ nj) < distance
+        ):
+            rows.append(i)
+            cols.append(j)
+    if not rows:
+        return found
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(found),) * 2)
+    _, group = connected_components(graph, directed=False)
+    merged = []
+    for g in range(group.max() + 1):
+        members = np.nonzero(group == g)[0]  # ascending: the first patch found leads
+        v = np.sort(np.concatenate([found[k][0] for k in members]))
+        merged.append((v, found[members[0]][1]))
+    return merged
 
 
 def _min_area_rect(hull_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,8 +207,8 @@ def extract_primitives(
     angle_deg: float = 20.0,
     min_points: int = 40,
     max_planes: int = 64,
-    n_hypotheses: int = 256,
-    n_eval: int = 4096,
+    n_hypotheses: int = 128,
+    n_eval: int = 2048,
     knn: int = 16,
     hull: str = "convex",
     concave_ratio: float = 0.2,
@@ -222,9 +265,12 @@ def extract_primitives(
         # Scoring in float32 halves its cost; the winner is then refined in float64.
         hn = nrm32[hyp]
         off = np.sum(pts32[hyp] * hn, axis=1)
-        score = (
-            (np.abs(pts32[ev] @ hn.T - off) < distance) & (np.abs(nrm32[ev] @ hn.T) > cos_a)
-        ).sum(0)
+        dist = pts32[ev] @ hn.T
+        dist -= off
+        np.abs(dist, out=dist)
+        agree = nrm32[ev] @ hn.T
+        np.abs(agree, out=agree)
+        score = np.count_nonzero((dist < distance) & (agree > cos_a), axis=0)
         b = int(np.argmax(score))  # first maximum: deterministic
         n_b, c_b = nrm[hyp[b]], pts[hyp[b]]
         first = sel = hyp[b : b + 1]
@@ -255,6 +301,7 @@ def extract_primitives(
         if fails >= _MAX_FAILS:
             break
 
+    found = _merge_coplanar(found, pts, ijk, distance, math.cos(math.radians(angle_deg / 2)))
     vox_label = np.full(m, -1, dtype=np.int64)
     for k, (vox, _) in enumerate(found):
         vox_label[vox] = k
