@@ -20,6 +20,7 @@ from typing import Any
 
 # suite name -> module. A suite registers itself here by one line.
 SUITES: dict[str, str] = {
+    "scene": "afford_jax.bench._scene",
     "ngram": "afford_jax.bench._ngram",
 }
 
