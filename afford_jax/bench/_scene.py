@@ -11,9 +11,9 @@ within 2 cm height). Host code only: ``compile_s`` is 0.
 
 from __future__ import annotations
 
-import numpy as np
-
 import time
+
+import numpy as np
 
 from afford_jax.bench import time_host
 
