@@ -16,6 +16,7 @@ from afford_jax.affordance import (
     make_grid,
     pack_primitives,
     polygon_signed_distance,
+    polygon_signed_distance_by_id,
     sample_beliefs,
     sample_beliefs_numpy,
     support_affordances,
@@ -181,6 +182,10 @@ def test_polygon_signed_distance_matches_shapely():
     )
     # float32 coordinates of order 1 m
     np.testing.assert_allclose(np.asarray(sd), ref, atol=1e-5)
+    sd2, _ = polygon_signed_distance_by_id(
+        jnp.asarray(uv), jnp.zeros(500, jnp.int32), pa.vertices, pa.edge_mask
+    )
+    np.testing.assert_allclose(np.asarray(sd2), ref, atol=1e-5)  # same float32 tolerance
 
 
 def test_sampling_size_matches_shapely_count():

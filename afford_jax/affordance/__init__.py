@@ -30,6 +30,7 @@ from afford_jax.affordance._geometry import (
     PrimitiveArrays,
     pack_primitives,
     polygon_signed_distance,
+    polygon_signed_distance_by_id,
 )
 from afford_jax.affordance._grid import (
     GridIndex,
@@ -82,6 +83,7 @@ __all__ = [
     "plausibility",
     "platform_belief",
     "polygon_signed_distance",
+    "polygon_signed_distance_by_id",
     "primitive_belief",
     "sample_beliefs",
     "soft_threshold",

@@ -40,7 +40,7 @@ from afford_jax.affordance._belief import (
     support_evidence,
     threshold_evidence,
 )
-from afford_jax.affordance._geometry import PrimitiveArrays, polygon_signed_distance
+from afford_jax.affordance._geometry import PrimitiveArrays, polygon_signed_distance_by_id
 from afford_jax.affordance._params import BeliefParams
 
 
@@ -99,7 +99,7 @@ def platform_belief(
     local = pos - prims.centroid[k]
     uv = jnp.einsum("bij,bj->bi", basis, local)
     height = jnp.sum(local * n, axis=-1)
-    sd, edge_n = polygon_signed_distance(uv, prims.vertices[k], prims.edge_mask[k])
+    sd, edge_n = polygon_signed_distance_by_id(uv, k, prims.vertices, prims.edge_mask)
     # Footprint axes projected into the plane (exact for poses flat on the surface).
     ax = jnp.einsum("bij,bj->bi", basis, rot[:, :, 0])
     ay = jnp.einsum("bij,bj->bi", basis, rot[:, :, 1])

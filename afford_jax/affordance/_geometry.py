@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
@@ -190,3 +191,68 @@ def polygon_signed_distance(uv: Array, vertices: Array, edge_mask: Array) -> tup
         okk[:, None], jnp.stack([abk[:, 1], -abk[:, 0]], axis=-1) * inv[:, None], 0.0
     )
     return sd, normal
+
+
+def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array, Array]:
+    """Per-primitive edge start, direction, squared length and outward normal. Shapes: (K, E, 2) / (K, E)."""
+    a = vertices
+    n_real = jnp.sum(edge_mask, axis=-1)
+    last = jnp.clip(n_real - 1, 0, vertices.shape[-2] - 1)
+    is_last = jnp.arange(vertices.shape[-2])[None, :] == last[:, None]
+    b = jnp.where(is_last[..., None], vertices[:, :1, :], jnp.roll(vertices, -1, axis=-2))
+    ab = b - a
+    len2 = jnp.sum(ab * ab, axis=-1)
+    ok = len2 > 1e-20
+    inv = 1.0 / jnp.sqrt(jnp.where(ok, len2, 1.0))
+    normal = jnp.where(
+        ok[..., None], jnp.stack([ab[..., 1], -ab[..., 0]], axis=-1) * inv[..., None], 0.0
+    )
+    return a, ab, len2, normal
+
+
+def polygon_signed_distance_by_id(
+    uv: Array, pid: Array, vertices: Array, edge_mask: Array
+) -> tuple[Array, Array]:
+    """As :func:`polygon_signed_distance` for points ``uv (B, 2)`` on primitives ``pid (B,)`` of the tables ``(K, E, 2)``.
+
+    Loops over the E edges (``lax.fori_loop``) gathering one edge per point per
+    step, so no ``(B, E, 2)`` intermediate is built: the fast path for the
+    million-sample kernel.
+    """
+    a, ab, len2, normal = _edge_tables(vertices, edge_mask)
+    x, y = uv[:, 0], uv[:, 1]
+
+    def step(e, carry):
+        best, nx, ny, crossings = carry
+        ax, ay = a[pid, e, 0], a[pid, e, 1]
+        dx, dy = ab[pid, e, 0], ab[pid, e, 1]
+        l2 = len2[pid, e]
+        real = edge_mask[pid, e]
+        ok = l2 > 1e-20
+        t = ((x - ax) * dx + (y - ay) * dy) / jnp.where(ok, l2, 1.0)
+        t = jnp.where(ok, jnp.clip(t, 0.0, 1.0), 0.0)
+        d2 = (x - ax - t * dx) ** 2 + (y - ay - t * dy) ** 2
+        d2 = jnp.where(real, d2, _FAR * _FAR)
+        closer = d2 < best
+        by = ay + dy
+        straddle = (ay > y) != (by > y)
+        x_cross = ax + (y - ay) * dx / jnp.where(straddle, dy, 1.0)
+        crossings = crossings + (straddle & (x < x_cross) & real).astype(jnp.int32)
+        return (
+            jnp.where(closer, d2, best),
+            jnp.where(closer, normal[pid, e, 0], nx),
+            jnp.where(closer, normal[pid, e, 1], ny),
+            crossings,
+        )
+
+    init = (
+        jnp.full(x.shape, _FAR * _FAR, x.dtype),
+        jnp.zeros_like(x),
+        jnp.zeros_like(x),
+        jnp.zeros(x.shape, jnp.int32),
+    )
+    best, nx, ny, crossings = jax.lax.fori_loop(0, vertices.shape[1], step, init)
+    pos = best > 0
+    dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, best, 1.0)), 0.0)
+    sd = jnp.where((crossings % 2) == 1, dist, -dist)
+    return sd, jnp.stack([nx, ny], axis=-1)

@@ -40,7 +40,7 @@ from afford_jax.affordance._geometry import (
     PrimitiveArrays,
     next_pow2,
     pack_primitives,
-    polygon_signed_distance,
+    polygon_signed_distance_by_id,
 )
 from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
 from afford_jax.scene._primitive import Primitive
@@ -128,7 +128,7 @@ def _sample_beliefs(
     iu, iv = local % nu, local // nu
     uv = grid.origin[pid] + grid.spacing * jnp.stack([iu, iv], axis=-1).astype(jnp.float32)
     world = prims.centroid[pid] + jnp.einsum("bi,bij->bj", uv, prims.basis[pid])
-    sd, edge_n = polygon_signed_distance(uv, prims.vertices[pid], prims.edge_mask[pid])
+    sd, edge_n = polygon_signed_distance_by_id(uv, pid, prims.vertices, prims.edge_mask)
     sample = in_range & prims.valid[pid] & (sd >= 0.0)
     # Flat poses: the footprint axes are the yawed plane axes, contact and tilt are perfect.
     ax = jnp.stack([jnp.cos(yaws), jnp.sin(yaws)], axis=-1)

@@ -1,0 +1,124 @@
+"""Benchmarks of the affordance stage: the support pipeline per scenario, and radius queries.
+
+``affordance``: sampling + belief evaluation + filtering (eq. 6) of the hand's
+support affordances on each scenario's primitives, jitted (``afford_jax``) and
+in plain numpy (``numpy``); ``per_s`` in samples (poses) per second. One extra
+record per implementation samples scenario_2 at a finer spacing to about 1M
+poses. ``radius``: 10k queries over 1M points (uniform in a 20 x 20 x 1 m box,
+radius 0.2 m, M = 16), the grid index (``afford_jax``) against scipy's
+``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand);
+``per_s`` in queries per second, ``success`` = same neighbour counts.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from afford_jax.bench import time_host, time_jitted
+
+
+def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> list[dict]:
+    from afford_jax.affordance import (
+        AffordanceParams,
+        build_index,
+        make_grid,
+        pack_primitives,
+        sample_beliefs_numpy,
+        support_affordances,
+        yaw_angles,
+    )
+    from afford_jax.affordance._geometry import next_pow2
+    from afford_jax.affordance._sampling import _filter, _sample_beliefs
+
+    ap = AffordanceParams.load()
+    bp = ap.belief_params("hand")
+    sp = ap.spacing if spacing is None else spacing
+    pa = pack_primitives(prims, max_edges=ap.max_edges)
+    grid, n = make_grid(pa, len(prims), sp)
+    cap = next_pow2(n, 1024)
+    yaws = jnp.asarray(yaw_angles(ap.n_yaw))
+    lam = jnp.float32(ap.lam)
+
+    def pipeline(pa, grid, yaws, bp, lam):
+        b = _sample_beliefs(pa, grid, yaws, bp, cap)
+        return _filter(b, lam), b.expectation
+
+    fn = jax.jit(pipeline)
+    compile_s, run_s, (keep, e) = time_jitted(fn, pa, grid, yaws, bp, lam)
+    mask_samples = int(
+        np.asarray(jax.jit(lambda *a: _sample_beliefs(*a, cap).sample)(pa, grid, yaws, bp)).sum()
+    )
+    samples = mask_samples * ap.n_yaw
+
+    def numpy_pipeline():
+        _, e_np, sample_np = sample_beliefs_numpy(pa, grid, np.asarray(yaws), bp)
+        return sample_np & (e_np > ap.lam)
+
+    np_s, keep_np = time_host(numpy_pipeline, repeats=1, min_time=0.0)
+    agree = float(np.mean(np.asarray(keep)[:n] == keep_np))
+    extra = {"scenario": name, "case": label, "samples": samples, "agreement": agree}
+    if spacing is None:
+        cloud = support_affordances(prims, "hand")
+        index = build_index(cloud.points, cloud.expectation, cell_size=0.25)
+        extra.update(
+            affordance_s=cloud.stats["affordance_s"],
+            sampling_size=cloud.stats["sampling_size"],
+            point_cloud_s=cloud.stats["point_cloud_s"],
+            index_s=float(index.index_s),
+            support_points=len(cloud.points),
+        )
+    return [
+        {"benchmark": "affordance", "impl": "afford_jax", "batch": samples, "per_s": samples / run_s,
+         "success": True, "compile_s": compile_s, "run_s": run_s, **extra},
+        {"benchmark": "affordance", "impl": "numpy", "batch": samples, "per_s": samples / np_s,
+         "success": agree > 0.999, "compile_s": 0.0, "run_s": np_s, "speedup_vs_numpy": np_s / run_s, **extra},
+    ]  # fmt: skip
+
+
+def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int = 16) -> list[dict]:
+    from scipy.spatial import cKDTree
+
+    from afford_jax.affordance import build_index, radius_query
+
+    rng = np.random.default_rng(0)
+    side = 20.0 * np.sqrt(n_points / 1_000_000)  # keep the density of the 1M-point case
+    pts = rng.uniform([0, 0, 0], [side, side, 1.0], (n_points, 3)).astype(np.float32)
+    q = rng.uniform([0, 0, 0], [side, side, 1.0], (n_queries, 3)).astype(np.float32)
+    index = build_index(pts, None, cell_size=radius)
+    fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m))
+    compile_s, run_s, res = time_jitted(fn, index, jnp.asarray(q), jnp.float32(radius), repeats=3)
+    tree = cKDTree(pts)
+    sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=1, min_time=0.0)
+    ref = np.array([len(x) for x in lists])
+    same = bool(np.all(np.abs(np.asarray(res.count) - ref) <= 0))
+    extra = {"points": n_points, "radius": radius, "max_candidates": m, "index_s": float(index.index_s),
+             "cell_capacity": index.stats["cell_capacity"]}  # fmt: skip
+    return [
+        {"benchmark": "radius", "impl": "afford_jax", "batch": n_queries, "per_s": n_queries / run_s,
+         "success": same, "compile_s": compile_s, "run_s": run_s, "speedup_vs_scipy": sc_s / run_s, **extra},
+        {"benchmark": "radius", "impl": "scipy_ckdtree", "batch": n_queries, "per_s": n_queries / sc_s,
+         "success": True, "compile_s": 0.0, "run_s": sc_s, **extra},
+    ]  # fmt: skip
+
+
+def run(quick: bool) -> list[dict]:
+    from afford_jax.scene import SCENARIO_NAMES, capture, extract_primitives, load_scenario
+
+    records: list[dict] = []
+    names = SCENARIO_NAMES[:1] if quick else SCENARIO_NAMES
+    prims_by_name = {}
+    for name in names:
+        sc = load_scenario(name)
+        prims_by_name[name] = extract_primitives(capture(sc, seed=0), seed=0)
+        records += _pipeline_records(name, prims_by_name[name], None, "default spacing")
+    if not quick:
+        records += _pipeline_records(
+            "scenario_2",
+            extract_primitives(capture(load_scenario("scenario_2"), seed=0), seed=0),
+            0.021,
+            "~1M samples",
+        )
+    records += _radius_records(100_000, 2_000) if quick else _radius_records(1_000_000, 10_000)
+    return records
