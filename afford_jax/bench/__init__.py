@@ -22,6 +22,7 @@ from typing import Any
 SUITES: dict[str, str] = {
     "scene": "afford_jax.bench._scene",
     "ngram": "afford_jax.bench._ngram",
+    "affordance": "afford_jax.bench._affordance",
 }
 
 
