@@ -92,7 +92,9 @@ def test_traced_inside_another_jit_and_radius_sweep_no_recompile(cloud):
     def planner_like(index, q, r):
         traces.append(1)
         res = radius_query(index, q, r, max_candidates=8)
-        return jnp.where(res.mask, res.expectation + 1.0 - res.dist / r, -jnp.inf).max(-1), res.count
+        return jnp.where(res.mask, res.expectation + 1.0 - res.dist / r, -jnp.inf).max(
+            -1
+        ), res.count
 
     for r in (0.1, 0.15, 0.2):
         _, count = planner_like(index, jnp.asarray(q), jnp.float32(r))
