@@ -3,7 +3,11 @@
 The paper's Section III-A and III-C (eqs. 1, 4-6): primitives -> pose samplings
 S_p -> Theta_Support = G-Platform AND Horizontal AND Fixed -> the support point
 cloud P = {t(x) : E(Theta_Support(x)) > lam} -> a uniform-grid index for radius
-queries inside jitted kernels. See docs/affordance.md for every modelling choice.
+queries inside jitted kernels. Every modelling choice is documented in the
+module that makes it: ``_belief.py`` (mass functions, Dempster's rule,
+conjunction, pignistic E), ``_functions.py`` (Theta_Horizontal, Theta_Fixed,
+Theta_G-Platform, Theta_Support), ``_sampling.py`` (S_p and P), ``_grid.py``
+(index, capacity, ties); parameters in ``params.yaml``.
 """
 
 from afford_jax.affordance._belief import (
