@@ -103,6 +103,11 @@ def test_traced_inside_another_jit_and_radius_sweep_no_recompile(cloud):
         assert np.abs(np.asarray(count) - ref).max() <= 1
     assert len(traces) == 1
 
+    # a Python-float radius with a traced index: accepted (clamped in the kernel, not checked)
+    count = jax.jit(lambda index, q: radius_query(index, q, 0.2, max_candidates=4).count)(index, q)
+    ref = cKDTree(pts).query_ball_point(q, 0.2, return_length=True)
+    assert np.abs(np.asarray(count) - ref).max() <= 1  # float32 vs float64 at the sphere
+
 
 def test_capped_cell_capacity_counts_dropped(cloud):
     pts, e, _ = cloud

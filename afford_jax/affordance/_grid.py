@@ -190,8 +190,10 @@ def radius_query(
         r = float(radius)
         if not np.isfinite(r) or r < 0:
             raise ValueError(f"radius must be a finite length >= 0, got {radius}")
-        limit = index.reach * float(index.cell_size)
-        if not isinstance(index.cell_size, jax.core.Tracer) and r > limit * (1 + 1e-6):
+        # Inside a jit the index may be traced: then the radius is clamped in the kernel instead.
+        concrete = not isinstance(index.cell_size, jax.core.Tracer)
+        limit = index.reach * float(index.cell_size) if concrete else np.inf
+        if r > limit * (1 + 1e-6):
             raise ValueError(
                 f"radius {r} exceeds the index's reach of {limit} (reach x cell_size); "
                 "rebuild the index with cell_size >= radius"
