@@ -18,6 +18,7 @@ import math
 
 import numpy as np
 import open3d as o3d
+from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError
@@ -26,6 +27,7 @@ from afford_jax.scene._capture import _voxel_means
 from afford_jax.scene._primitive import Primitive
 
 _MAX_FAILS = 5  # consecutive hypotheses without a new patch before the search stops
+_DENSE_CELLS = 8_000_000  # largest bounding grid labelled densely (8 MB of booleans)
 # Half of the 26 voxel neighbours: the graph is undirected.
 _NEIGHBOURS = [
     (i, j, k) for i in (-1, 0, 1) for j in (-1, 0, 1) for k in (-1, 0, 1) if (i, j, k) > (0, 0, 0)
@@ -60,8 +62,10 @@ def _plane_axes(n: np.ndarray) -> np.ndarray:
 def _fit_plane(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Least-squares plane: (centroid, unit normal) of points (K, 3)."""
     c = p.mean(0)
-    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
-    return c, vt[2]
+    q = p - c
+    # Eigenvector of the 3x3 scatter matrix with the smallest eigenvalue (cheaper than an SVD of q).
+    _, vec = np.linalg.eigh(q.T @ q)
+    return c, vec[:, 0]
 
 
 def _grid_keys(ijk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,10 +92,32 @@ def _neighbour_pairs(keys: np.ndarray, strides: np.ndarray) -> tuple[np.ndarray,
 
 def _components(ijk: np.ndarray) -> np.ndarray:
     """Connected components of occupied voxels with integer keys (K, 3), 26-neighbourhood. Shape: (K,)."""
+    g = ijk - ijk.min(0)
+    shape = tuple(int(x) for x in g.max(0) + 1)
+    if np.prod(shape, dtype=np.float64) <= _DENSE_CELLS:
+        # A plane's voxels fill a thin box: labelling a dense grid is far cheaper than neighbour search.
+        grid = np.zeros(shape, dtype=bool)
+        grid[g[:, 0], g[:, 1], g[:, 2]] = True
+        lab, _ = ndimage.label(grid, structure=np.ones((3, 3, 3), dtype=bool))
+        return lab[g[:, 0], g[:, 1], g[:, 2]] - 1
     keys, strides = _grid_keys(ijk)
     r, c = _neighbour_pairs(keys, strides)
     graph = coo_matrix((np.ones(r.shape[0]), (r, c)), shape=(keys.shape[0],) * 2)
     return connected_components(graph, directed=False)[1]
+
+
+def _touch(ijk_a: np.ndarray, ijk_b: np.ndarray) -> bool:
+    """Whether some voxel of a is a 26-neighbour of (or equal to) some voxel of b."""
+    g = np.vstack([ijk_a, ijk_b])
+    keys, strides = _grid_keys(g)
+    ka, kb = np.sort(keys[: ijk_a.shape[0]]), keys[ijk_a.shape[0] :]
+    for off in (*_NEIGHBOURS, (0, 0, 0)):
+        for sgn in (1, -1):
+            q = kb + sgn * int(np.dot(off, strides))
+            pos = np.clip(np.searchsorted(ka, q), 0, ka.shape[0] - 1)
+            if np.any(ka[pos] == q):
+                return True
+    return False
 
 
 def _merge_coplanar(found, pts, ijk, distance: float, cos_merge: float):
@@ -100,22 +126,18 @@ def _merge_coplanar(found, pts, ijk, distance: float, cos_merge: float):
     if len(found) < 2:
         return found
     planes = [_fit_plane(pts[v]) for v, _ in found]
-    vox = np.concatenate([v for v, _ in found])
-    lab = np.concatenate([np.full(v.shape[0], k) for k, (v, _) in enumerate(found)])
-    keys, strides = _grid_keys(ijk[vox])
-    a, b = _neighbour_pairs(keys, strides)
-    pairs = np.unique(np.sort(np.stack([lab[a], lab[b]], 1), axis=1), axis=0)
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
     rows, cols = [], []
-    for i, j in pairs:
-        (ci, ni), (cj, nj) = planes[i], planes[j]
-        if (
-            abs(ni @ nj) > cos_merge
-            and abs((cj - ci) @ ni) < distance
-            and abs((ci - cj) @ nj) < distance
-        ):
-            rows.append(i)
-            cols.append(j)
+    for i in range(len(found)):
+        for j in range(i + 1, len(found)):
+            (ci, ni), (cj, nj) = planes[i], planes[j]
+            coplanar = (
+                abs(ni @ nj) > cos_merge
+                and abs((cj - ci) @ ni) < distance
+                and abs((ci - cj) @ nj) < distance
+            )
+            if coplanar and _touch(ijk[found[i][0]], ijk[found[j][0]]):
+                rows.append(i)
+                cols.append(j)
     if not rows:
         return found
     graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(len(found),) * 2)
@@ -274,8 +296,9 @@ def extract_primitives(
         b = int(np.argmax(score))  # first maximum: deterministic
         n_b, c_b = nrm[hyp[b]], pts[hyp[b]]
         first = sel = hyp[b : b + 1]
+        p_rem, n_rem = pts[rem], nrm[rem]
         for it in range(2):
-            ok = (np.abs((pts[rem] - c_b) @ n_b) < distance) & (np.abs(nrm[rem] @ n_b) > cos_a)
+            ok = (np.abs((p_rem - c_b) @ n_b) < distance) & (np.abs(n_rem @ n_b) > cos_a)
             sel = rem[ok]
             first = sel if it == 0 else first
             if sel.shape[0] < min_points:
