@@ -183,3 +183,18 @@ def test_concave_hull_option(extracted):
     for a, b in zip(prims, con, strict=True):
         assert b.area <= a.area + 1e-9  # a concave hull lies inside the convex hull
         assert shapely.LinearRing(b.boundary).is_ccw
+
+
+def test_vertical_normals_face_the_viewer_side(extracted):
+    sc, pts, prims = extracted["scenario_1a"]
+    half = sc.hallway.width / 2
+    walls = [p for p in prims if abs(p.normal[2]) < 0.1 and abs(abs(p.centroid[1]) - half) < 0.05]
+    assert len(walls) >= 2
+    for w in walls:
+        # Walls face the hallway's inside, where the sensor was (analytic inward normal -sign(y) y).
+        assert w.normal @ [0.0, -np.sign(w.centroid[1]), 0.0] > 0.99
+    # An explicit viewpoint behind the left wall flips that wall's normal.
+    left = max(walls, key=lambda p: p.centroid[1])
+    flipped = extract_primitives(pts, seed=0, viewpoint=[left.centroid[0], half + 5.0, 1.0])
+    same = min(flipped, key=lambda p: np.linalg.norm(p.centroid - left.centroid))
+    assert same.normal[1] > 0.99

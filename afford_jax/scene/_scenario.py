@@ -32,7 +32,7 @@ Size3 = tuple[Pos, Pos, Pos]
 
 
 class _Strict(BaseModel):
-    """Unknown keys are errors, values are not coerced from strings."""
+    """Unknown keys are errors; models are immutable."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
