@@ -39,7 +39,7 @@ def test_counts_per_support_pose(vocab):
 
 def test_neutral_pose(vocab, robot):
     i = vocab.index(NEUTRAL_POSE)
-    np.testing.assert_array_equal(vocab.q[i], robot.neutral)
+    np.testing.assert_allclose(vocab.q[i], robot.neutral, atol=1e-6)  # float32 file
     assert vocab.root_height[i] == pytest.approx(
         robot.neutral_root_height, abs=1e-6
     )  # float32 file
@@ -61,8 +61,10 @@ def test_contact_points_fk_consistent_with_pytorch_kinematics(vocab, robot):
     chain = pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
     order = [list(robot.joint_names).index(n) for n in chain.get_joint_parameter_names()]
     fk = chain.forward_kinematics(torch.as_tensor(vocab.q[:, order]))
+    # Root poses give the root link's world pose: express links relative to that link.
+    base_root = np.linalg.inv(fk[robot.root_link].get_matrix().numpy())
     for e, ee in enumerate(EE_NAMES):
-        m = fk[robot.ee_link[ee]].get_matrix().numpy()
+        m = base_root @ fk[robot.ee_link[ee]].get_matrix().numpy()
         local = m[:, :3, :3] @ robot.ee_offset[ee] + m[:, :3, 3]
         for i in range(len(vocab.names)):
             root = robot.root_pose(np.array([0.0, 0.0, vocab.root_height[i]]), 0.0)
