@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
-import shapely
+from scipy.spatial import ConvexHull
 from scipy.spatial.transform import Rotation
 
 from afford_jax.scene import (
@@ -79,10 +79,11 @@ def test_primitive_contract_against_references(extracted):
         np.testing.assert_allclose(
             np.cross(p.basis[0], p.basis[1]), p.normal, atol=1e-9
         )  # n = u x v
-        # The boundary is counter-clockwise: shapely's signed area is positive and equals `area`.
-        ring = shapely.LinearRing(p.boundary)
-        assert ring.is_ccw
-        assert abs(shapely.Polygon(p.boundary).area - p.area) < 1e-9  # same shoelace formula
+        # The convex boundary turns left at every vertex (counter-clockwise), and its area is the
+        # area of scipy's hull of the same vertices.
+        e = np.roll(p.boundary, -1, axis=0) - p.boundary
+        assert np.all(e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1) > 0)
+        assert abs(ConvexHull(p.boundary).volume - p.area) < 1e-9  # float64 rounding
         assert p.n_inliers == len(p.inliers) and np.all(np.diff(p.inliers) > 0)
     # Reference plane fit: least squares z = a x + b y + c (scipy) on a table top's inliers.
     top = next(p for p in prims if p.normal[2] > 0.95 and p.centroid[2] > 0.5)
@@ -94,9 +95,9 @@ def test_primitive_contract_against_references(extracted):
     assert (
         abs(z_ref - top.centroid[2]) < 0.005
     )  # raw-point vs voxel-mean fit: noise ~ 3 mm at 1.5 m
-    # Reference hull area: shapely's convex hull of the inliers projected into the plane.
+    # Reference hull area: scipy's convex hull of the raw inliers projected into the plane.
     uv = (q - top.centroid) @ top.basis.T
-    hull_ref = shapely.MultiPoint(uv).convex_hull.area
+    hull_ref = ConvexHull(uv).volume
     assert (
         top.area <= hull_ref + 1e-9 and top.area > 0.9 * hull_ref
     )  # voxel means sit inside the raw hull
@@ -177,6 +178,7 @@ def test_bad_input_raises():
 
 
 def test_concave_hull_option(extracted):
+    shapely = pytest.importorskip("shapely")  # the concave hull needs shapely
     _, pts, prims = extracted["scenario_1a"]
     con = extract_primitives(pts, seed=0, hull="concave")
     assert len(con) == len(prims)

@@ -94,6 +94,7 @@ def test_figures_write_png_and_html(tmp_path):
     plot_primitives(prims, tmp_path / "prims.png", start=(0.0, 1.0), distance=2.0)
     for n in ("cloud.png", "prims.png"):
         assert (tmp_path / n).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    pytest.importorskip("plotly")  # the interactive view is optional
     fig = interactive_view(pts, prims, start=(0.0, 1.0), distance=2.0, html=tmp_path / "v.html")
     assert len(fig.data) == 1 + len(prims) + 1
     assert (tmp_path / "v.html").stat().st_size > 0

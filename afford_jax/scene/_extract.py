@@ -252,6 +252,11 @@ def extract_primitives(
             raise ValueError(f"{name} must be a positive number, got {val}")
     if hull not in ("convex", "concave"):
         raise ValueError(f"hull must be 'convex' or 'concave', got {hull!r}")
+    if hull == "concave":
+        try:
+            import shapely  # noqa: F401 - only the concave hull needs it
+        except ImportError as e:
+            raise ValueError("hull='concave' needs shapely (pip install shapely)") from e
     if min_points < 3 or max_planes < 1 or n_hypotheses < 1 or n_eval < 1 or knn < 3:
         raise ValueError(
             "min_points and knn must be >= 3, max_planes, n_hypotheses and n_eval >= 1"
