@@ -68,6 +68,13 @@ def _fit_plane(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return c, vec[:, 0]
 
 
+def _minor_width(p: np.ndarray) -> float:
+    """Width of points (K, 3) across their in-plane minor axis, as for a uniform strip: sqrt(12) sigma."""
+    q = p - p.mean(0)
+    lam = np.linalg.eigvalsh(q.T @ q / p.shape[0])
+    return float(math.sqrt(12.0 * max(lam[1], 0.0)))
+
+
 def _grid_keys(ijk: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Flat keys of voxel grid coordinates (K, 3) and the strides that step one voxel along i, j, k."""
     g = ijk - ijk.min(0) + 1
@@ -323,7 +330,10 @@ def extract_primitives(
         counts = np.bincount(comp)
         kept = 0
         for k in np.nonzero(counts >= min_points)[0]:
-            found.append((sel[comp == k], n_b))
+            vox = sel[comp == k]
+            if _minor_width(pts[vox]) < 2.0 * voxel:
+                continue  # a strip (edge, leg face) is not a support surface: counts as a miss
+            found.append((vox, n_b))
             kept += 1
         fails = 0 if kept else fails + 1
         if fails >= _MAX_FAILS:
