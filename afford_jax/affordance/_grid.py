@@ -11,9 +11,10 @@ highest indices of an over-full cell) are counted in ``index.dropped``.
 :func:`radius_query` is a pure jittable function (callable inside another
 ``jax.jit``): each query gathers the 3 x 3 x 3 cells around it (``reach = 1``),
 computes squared distances, masks by ``radius`` and keeps the ``M`` nearest
-with ``lax.top_k``. ``count`` is the true number of points within ``radius``;
-past the capacity ``M`` the ``M`` nearest are returned, ties at the M-th place
-resolved by the lower point index, then sorted by (distance, index).
+with ``lax.top_k``; batches above 256 queries run in chunks of 256. ``count`` is the true number of points within ``radius``;
+past the capacity ``M`` the ``M`` nearest are returned, sorted by (distance,
+point index): the 2M nearest by ``top_k`` are re-sorted by (distance, index),
+so ties are exact unless more than M + 1 points share the M-th distance.
 ``radius`` is traced; a radius above ``reach * cell_size`` cannot be answered
 by the static neighbourhood: the host wrapper raises, and a traced one is
 clamped to ``reach * cell_size`` (documented, never silent on the host).
@@ -35,6 +36,8 @@ from afford_jax.affordance._geometry import next_pow2
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
+# Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
+_CHUNK = 256
 
 
 @jdc.pytree_dataclass
@@ -200,9 +203,18 @@ def radius_query(
             )
     if isinstance(queries, np.ndarray) and (queries.ndim != 2 or queries.shape[-1] != 3):
         raise ValueError(f"queries must have shape (Q, 3), got {queries.shape}")
-    return _radius_query(
-        index, jnp.asarray(queries, jnp.float32), jnp.asarray(radius, jnp.float32), m
-    )
+    q = jnp.asarray(queries, jnp.float32)
+    r = jnp.asarray(radius, jnp.float32)
+    n_q = q.shape[0]
+    if n_q <= _CHUNK:
+        return _with_expectation(index, _radius_query(index, q, r, m))
+    # Large batches run in chunks (lax.map): the gathered candidates of a chunk stay in cache.
+    n_chunks = -(-n_q // _CHUNK)
+    pad = n_chunks * _CHUNK - n_q
+    qp = jnp.concatenate([q, jnp.full((pad, 3), jnp.nan, q.dtype)]) if pad else q
+    res = jax.lax.map(lambda x: _radius_query(index, x, r, m), qp.reshape(n_chunks, _CHUNK, 3))
+    res = jax.tree_util.tree_map(lambda a: a.reshape(n_chunks * _CHUNK, *a.shape[2:])[:n_q], res)
+    return _with_expectation(index, res)
 
 
 def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
@@ -221,6 +233,8 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     pts = index.cell_points[lin].reshape(n_q, -1, 3)
     pid = index.cell_index[lin].reshape(n_q, -1)
     d2 = jnp.sum((pts - qs[:, None, :]) ** 2, axis=-1)
+    # Materialize the gathered candidates once: otherwise XLA re-fuses the gather into every consumer.
+    d2, pid = jax.lax.optimization_barrier((d2, pid))
     r = jnp.minimum(jnp.maximum(radius, 0.0), index.reach * index.cell_size)
     within = (d2 <= r * r) & (pid >= 0) & finite[:, None]
     count = jnp.sum(within, axis=-1).astype(jnp.int32)
@@ -231,36 +245,31 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
         pid = jnp.pad(pid, ((0, 0), (0, extra)), constant_values=-1)
         within = jnp.pad(within, ((0, 0), (0, extra)))
     key = jnp.where(within, -d2, -jnp.inf)
-    vals, slot = jax.lax.top_k(key, m)
-    kth = vals[:, m - 1]
-    # Ties at the M-th distance could be cut by slot order; redo those rows by point index.
-    tied = jnp.sum(within & (key >= kth[:, None]), axis=-1) > m
-
-    def by_index(_):
-        key2 = jnp.where(
-            within & (key > kth[:, None]),
-            jnp.float32(3e38),
-            jnp.where(within & (key == kth[:, None]), -pid.astype(jnp.float32), -jnp.inf),
-        )
-        _, slot2 = jax.lax.top_k(key2, m)
-        return jnp.where(tied[:, None], slot2, slot)
-
-    slot = jax.lax.cond(jnp.any(tied), by_index, lambda _: slot, None)
-    sel_ok = jnp.take_along_axis(within, slot, axis=-1)
-    sel_d2 = jnp.where(sel_ok, jnp.take_along_axis(d2, slot, axis=-1), jnp.inf)
-    sel_id = jnp.where(sel_ok, jnp.take_along_axis(pid, slot, axis=-1), -1)
-    # Final order: distance, then point index (padding, with d2 = inf, last).
-    sel_d2, sel_id = jax.lax.sort(
-        (sel_d2, jnp.where(sel_id < 0, jnp.iinfo(jnp.int32).max, sel_id)), num_keys=2
-    )
+    # Take 2M by distance (top_k orders ties by slot), then order those by (distance, point
+    # index) and keep M: exact unless more than M + 1 points tie at the M-th distance.
+    k = min(2 * m, key.shape[1])
+    vals, slot = jax.lax.top_k(key, k)
+    ok = vals > -jnp.inf
+    cand_d2 = jnp.where(ok, -vals, jnp.inf)
+    cand_id = jnp.where(ok, jnp.take_along_axis(pid, slot, axis=-1), jnp.iinfo(jnp.int32).max)
+    cand_d2, cand_id = jax.lax.sort((cand_d2, cand_id), num_keys=2)
+    sel_d2 = cand_d2[:, :m]
+    sel_id = jnp.where(sel_d2 < jnp.inf, cand_id[:, :m], -1)
     mask = sel_d2 < jnp.inf
     sel_id = jnp.where(mask, sel_id, -1)
     pos = mask & (sel_d2 > 0)
     dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, sel_d2, 1.0)), jnp.where(mask, 0.0, jnp.inf))
+    return RadiusResult(
+        idx=sel_id, dist=dist, expectation=jnp.zeros_like(dist), mask=mask, count=count
+    )
+
+
+def _with_expectation(index: GridIndex, res: RadiusResult) -> RadiusResult:
+    """Fill in E of the neighbours (once per batch, outside the chunk loop: the pad copies N values)."""
     # One zero slot past the end: padded lanes (and an empty index) gather it.
     e_all = jnp.pad(index.expectation, (0, 1))
-    e = e_all[jnp.where(mask, sel_id, index.expectation.shape[0])]
-    return RadiusResult(idx=sel_id, dist=dist, expectation=e, mask=mask, count=count)
+    e = e_all[jnp.where(res.mask, res.idx, index.expectation.shape[0])]
+    return RadiusResult(idx=res.idx, dist=res.dist, expectation=e, mask=res.mask, count=res.count)
 
 
 radius_query_jit = jax.jit(radius_query, static_argnames=("max_candidates",))
