@@ -219,7 +219,6 @@ def radius_query(
 
 def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
     n_cells = index.cell_index.shape[0] - 1
-    index.cell_index.shape[1]
     finite = jnp.all(jnp.isfinite(q), axis=-1)
     qs = jnp.where(finite[:, None], q, index.origin)
     # Clip before the cast so far-away queries cannot overflow int32; they map to the empty cell.
