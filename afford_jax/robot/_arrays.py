@@ -29,6 +29,8 @@ class RobotArrays:
     """Parent link index of each link (-1 for the URDF base). Length: n_links."""
     levels: jdc.Static[tuple[tuple[int, ...], ...]]
     """Link indices grouped by depth (depth 1, 2, ...); FK composes a level at a time."""
+    paths: jdc.Static[tuple[tuple[tuple[int, int, int, int], ...], ...]]
+    """Per end effector, its path from the base: (link, chain slot or -1, joint type, q index) per link."""
     origin: np.ndarray
     """Parent-link -> joint-frame transform of each link's joint. Shape: (n_links, 4, 4)."""
     jtype: np.ndarray
@@ -214,8 +216,16 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
             chain_axis[e, k] = axis[li]
             chain_lower[e, k] = lower[qidx[li]]
             chain_upper[e, k] = upper[qidx[li]]
+    static_paths = tuple(
+        tuple(
+            (int(li), int(sl), int(jtype[li]), int(qidx[li]))
+            for li, sl in zip(paths[e], slots[e], strict=True)
+        )
+        for e in range(4)
+    )
     arrays = RobotArrays(
         parent=tuple(parent),
+        paths=static_paths,
         levels=levels,
         origin=origin,
         jtype=jtype,

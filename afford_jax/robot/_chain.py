@@ -3,9 +3,10 @@
 With every joint outside the limb held at its value in ``q0``, the contact
 point is ``G_0 M_0(q_0) G_1 M_1(q_1) ... M_{L-1}(q_{L-1}) G_L · 0`` where
 ``M_k`` is the motion of limb joint ``k`` and ``G_k`` the constant transforms
-between them (root frame; ``G_L`` ends at the contact offset). The ``G`` are
-computed once from ``q0``; IK iterates only on the chain. Lanes of different
-end effectors share one batch: all per-effector tables are gathered per lane.
+between them (root-link frame; ``G_L`` ends at the contact offset). The ``G``
+are computed once from ``q0``; IK then iterates on the chain only. Lanes of
+different end effectors share one batch: per-effector tables are gathered per
+lane. Internals are batch-last (see :mod:`afford_jax.robot._transforms`).
 """
 
 from __future__ import annotations
@@ -14,105 +15,103 @@ import jax
 import jax.numpy as jnp
 
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._fk import joint_values
-from afford_jax.robot._transforms import compose, joint_motion, mm, mv
+from afford_jax.robot._fk import padded_q
+from afford_jax.robot._transforms import compose, cross, joint_motion, mv, pose_to_rt
 
 
-def chain_segments(arrays: RobotArrays, q0: jnp.ndarray, ee: jnp.ndarray):
-    """Constant segments of each lane's chain, root-link frame. Shapes: (B, L+1, 3, 3), (B, L+1, 3)."""
-    b, L = q0.shape[0], arrays.chain_q.shape[1]
+def _segments_of(arrays: RobotArrays, q0_bl: jnp.ndarray, e: int):
+    """Segments of end effector ``e`` (static) for every lane: (3, 3, L+1, B), (3, L+1, B)."""
+    b, L = q0_bl.shape[1], arrays.chain_q.shape[1]
     dt = arrays.origin.dtype
-    links = arrays.path_link[ee]  # (B, P)
-    slots = arrays.path_slot[ee]  # (B, P)
-    valid = links >= 0
-    li = jnp.where(valid, links, 0)  # padded slots read link 0, masked below
-    val = joint_values(arrays, q0, arrays.qidx[li], arrays.qmul[li], arrays.qoff[li])
-    org = arrays.origin[li]
-    mr, mt = joint_motion(arrays.jtype[li], arrays.axis[li], val)
-    lr, lt = compose(org[..., :3, :3], org[..., :3, 3], mr, mt)
-    eye = jnp.broadcast_to(jnp.eye(3, dtype=dt), (b, 3, 3))
+    n_q = q0_bl.shape[0]
     cb = arrays.root_from_base
-    cum_r = jnp.broadcast_to(cb[:3, :3], (b, 3, 3))
-    cum_t = jnp.broadcast_to(cb[:3, 3], (b, 3))
-    g_r = jnp.broadcast_to(jnp.eye(3, dtype=dt), (b, L + 1, 3, 3))
-    g_t = jnp.zeros((b, L + 1, 3), dt)
-    slot_ids = jnp.arange(L + 1)
-    for j in range(links.shape[1]):  # P is small (tree depth) and static
-        s = slots[:, j]
-        is_joint = s >= 0
-        # A limb joint closes the current segment with its origin; its motion starts the next.
-        cr, ct = compose(cum_r, cum_t, org[:, j, :3, :3], org[:, j, :3, 3])
-        hit = (slot_ids[None] == s[:, None])[..., None]
-        g_r = jnp.where(hit[..., None], cr[:, None], g_r)
-        g_t = jnp.where(hit, ct[:, None], g_t)
-        nr, nt = compose(cum_r, cum_t, lr[:, j], lt[:, j])
-        keep = (~valid[:, j])[:, None]
-        nr = jnp.where(keep[..., None], cum_r, nr)
-        nt = jnp.where(keep, cum_t, nt)
-        cum_r = jnp.where(is_joint[:, None, None], eye, nr)
-        cum_t = jnp.where(is_joint[:, None], 0.0, nt)
-    off = arrays.ee_offset[ee]
-    tail_t = cum_t + mv(cum_r, off)
-    hit = (slot_ids[None] == arrays.tail_slot[ee][:, None])[..., None]
-    g_r = jnp.where(hit[..., None], cum_r[:, None], g_r)
-    g_t = jnp.where(hit, tail_t[:, None], g_t)
+    cum_r = jnp.broadcast_to(cb[:3, :3, None], (3, 3, b))
+    cum_t = jnp.broadcast_to(cb[:3, 3, None], (3, b))
+    gs_r, gs_t = [], []
+    for li, slot, jt, qi in arrays.paths[e]:  # static structure, unrolled
+        org = arrays.origin[li]
+        o_r, o_t = org[:3, :3, None], org[:3, 3, None]
+        cum_r, cum_t = compose(cum_r, cum_t, o_r, o_t)
+        if slot >= 0:
+            # A limb joint closes the current segment at its origin; its motion starts the next one.
+            gs_r.append(cum_r)
+            gs_t.append(cum_t)
+            cum_r = jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b))
+            cum_t = jnp.zeros((3, b), dt)
+        elif jt != 0 and qi < n_q:  # a joint outside the limb, held at q0
+            val = arrays.qmul[li] * q0_bl[qi] + arrays.qoff[li]
+            ax = jnp.broadcast_to(arrays.axis[li][:, None], (3, b))
+            mr, mt = joint_motion(jnp.full((b,), jt), ax, val)
+            cum_r, cum_t = compose(cum_r, cum_t, mr, mt)
+    gs_t.append(cum_t + mv(cum_r, jnp.broadcast_to(arrays.ee_offset[e][:, None], (3, b))))
+    gs_r.append(cum_r)
+    while len(gs_r) < L + 1:  # pad shorter limbs with identity segments after the tail
+        gs_r.append(jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b)))
+        gs_t.append(jnp.zeros((3, b), dt))
+    return jnp.stack(gs_r, axis=2), jnp.stack(gs_t, axis=1)
+
+
+def chain_segments(arrays: RobotArrays, q0_bl: jnp.ndarray, ee: jnp.ndarray):
+    """Constant segments of each lane's chain, root-link frame: (3, 3, L+1, B), (3, L+1, B).
+
+    Each of the four limbs is built with static structure for every lane and
+    the lane's own is selected; the segments are computed once per solve, so
+    the 4x work is cheap next to the iterations.
+    """
+    g_r, g_t = _segments_of(arrays, q0_bl, 0)
+    for e in range(1, arrays.ee_link.shape[0]):
+        r_e, t_e = _segments_of(arrays, q0_bl, e)
+        g_r = jnp.where(ee == e, r_e, g_r)
+        g_t = jnp.where(ee == e, t_e, g_t)
     return g_r, g_t
 
 
+def chain_state(arrays: RobotArrays, q0_bl: jnp.ndarray, ee: jnp.ndarray):
+    """Per-lane chain tables, batch-last: ``qc``, axis (3, L, B), type, lower, upper (padding 0)."""
+    qc = jnp.take_along_axis(padded_q(q0_bl), arrays.chain_q[ee].T, axis=0)  # (L, B)
+    axis = jnp.transpose(arrays.chain_axis[ee], (2, 1, 0))
+    return qc, axis, arrays.chain_type[ee].T, arrays.chain_lower[ee].T, arrays.chain_upper[ee].T
+
+
 def chain_forward(g_r, g_t, axis, jtype, qc):
-    """Contact point ``p (B, 3)`` and position Jacobian ``J (B, 3, L)`` of chains at ``qc (B, L)``."""
-    r, t = g_r[:, 0], g_t[:, 0]
+    """Contact point ``p (3, B)`` and position Jacobian ``J (3, L, B)`` of chains at ``qc (L, B)``."""
+    r, t = g_r[:, :, 0], g_t[:, 0]
     origins, axes = [], []
-    for k in range(qc.shape[1]):
+    for k in range(qc.shape[0]):
         origins.append(t)
-        axes.append(mv(r, axis[:, k]))
-        mr, mt = joint_motion(jtype[:, k], axis[:, k], qc[:, k])
+        axes.append(mv(r, axis[:, k]))  # the axis is unchanged by its own rotation
+        mr, mt = joint_motion(jtype[k], axis[:, k], qc[k])
         r, t = compose(r, t, mr, mt)
-        r, t = compose(r, t, g_r[:, k + 1], g_t[:, k + 1])
+        r, t = compose(r, t, g_r[:, :, k + 1], g_t[:, k + 1])
     p = t
-    o = jnp.stack(origins, axis=-1)  # (B, 3, L)
-    z = jnp.stack(axes, axis=-1)
-    lever = p[:, :, None] - o
-    rev = jnp.cross(z, lever, axis=1)
-    jt = jtype[:, None, :]
-    jac = jnp.where(jt == 1, rev, jnp.where(jt == 2, z, 0.0))
+    o = jnp.stack(origins, axis=1)  # (3, L, B)
+    z = jnp.stack(axes, axis=1)
+    rev = cross(z, p[:, None] - o)
+    jac = jnp.where(jtype == 1, rev, jnp.where(jtype == 2, z, 0.0))
     return p, jac
 
 
-def chain_state(arrays: RobotArrays, q0, ee):
-    """Per-lane chain tables: coordinates ``qc``, axis, type, lower, upper (padded slots 0)."""
-    idx = arrays.chain_q[ee]  # (B, L)
-    qpad = jnp.concatenate([q0, jnp.zeros_like(q0[:, :1])], axis=1)
-    qc = jnp.take_along_axis(qpad, idx, axis=1)
-    return (
-        qc,
-        arrays.chain_axis[ee],
-        arrays.chain_type[ee],
-        arrays.chain_lower[ee],
-        arrays.chain_upper[ee],
-    )
-
-
+@jax.jit
 def _limb_jacobian(arrays: RobotArrays, q, root, ee):
-    from afford_jax.robot._transforms import pose_to_rt
-
-    g_r, g_t = chain_segments(arrays, q, ee)
-    qc, axis, jtype, _, _ = chain_state(arrays, q, ee)
+    q_bl = q.T
+    g_r, g_t = chain_segments(arrays, q_bl, ee)
+    qc, axis, jtype, _, _ = chain_state(arrays, q_bl, ee)
     p, jac = chain_forward(g_r, g_t, axis, jtype, qc)
-    rr, rt = pose_to_rt(root)
-    return rt + mv(rr, p), mm(rr, jac)
-
-
-_limb_jacobian_jit = jax.jit(_limb_jacobian)
+    rr, rt = pose_to_rt(root.T)
+    pw = rt + mv(rr, p)
+    jw = sum(
+        rr[:, j, None] * jac[None, j] for j in range(3)
+    )  # world-frame columns, (3, L, B); unrolled, see _transforms.mm
+    return pw.T, jnp.transpose(jw, (2, 0, 1))
 
 
 def limb_jacobian(arrays: RobotArrays, q, root, ee):
-    """World contact point ``(B, 3)`` and analytic position Jacobian ``(B, 3, L)`` of limb ``ee (B,)``.
+    """World contact point ``(B, 3)`` and analytic position Jacobian ``(B, 3, L)`` of limbs ``ee (B,)``.
 
     Column k is the derivative with respect to ``q[robot.limb_joints[ee][k]]``;
     columns past the limb's length are zero.
     """
     dt = arrays.origin.dtype
-    return _limb_jacobian_jit(
+    return _limb_jacobian(
         arrays, jnp.asarray(q, dt), jnp.asarray(root, dt), jnp.asarray(ee, jnp.int32)
     )

@@ -26,7 +26,8 @@ import jax_dataclasses as jdc
 
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_forward, chain_segments, chain_state
-from afford_jax.robot._transforms import mv, pose_to_rt, safe_norm
+from afford_jax.robot._fk import padded_q
+from afford_jax.robot._transforms import mtv, pose_to_rt, safe_norm
 
 
 @jdc.pytree_dataclass
@@ -42,9 +43,8 @@ class IKResult:
 
 
 def _solve3(a: jnp.ndarray, e: jnp.ndarray) -> jnp.ndarray:
-    """Solve ``a x = e`` for symmetric positive-definite 3x3 ``a (B, 3, 3)`` by the adjugate."""
-    a00, a01, a02 = a[:, 0, 0], a[:, 0, 1], a[:, 0, 2]
-    a11, a12, a22 = a[:, 1, 1], a[:, 1, 2], a[:, 2, 2]
+    """Solve ``a x = e`` for symmetric positive-definite ``a (3, 3, B)`` by the adjugate; ``x (3, B)``."""
+    a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
     c00 = a11 * a22 - a12 * a12
     c01 = a02 * a12 - a01 * a22
     c02 = a01 * a12 - a02 * a11
@@ -52,14 +52,20 @@ def _solve3(a: jnp.ndarray, e: jnp.ndarray) -> jnp.ndarray:
     c12 = a01 * a02 - a00 * a12
     c22 = a00 * a11 - a01 * a01
     det = a00 * c00 + a01 * c01 + a02 * c02
-    # Damping keeps det > 0; the guard only protects masked lanes (double where).
+    # Damping keeps det > 0; the guard only protects degenerate lanes (double where).
     ok = det > 0
     inv_det = jnp.where(ok, 1.0 / jnp.where(ok, det, 1.0), 0.0)
-    e0, e1, e2 = e[:, 0], e[:, 1], e[:, 2]
-    x0 = c00 * e0 + c01 * e1 + c02 * e2
-    x1 = c01 * e0 + c11 * e1 + c12 * e2
-    x2 = c02 * e0 + c12 * e1 + c22 * e2
-    return jnp.stack([x0, x1, x2], axis=-1) * inv_det[:, None]
+    e0, e1, e2 = e[0], e[1], e[2]
+    return (
+        jnp.stack(
+            [
+                c00 * e0 + c01 * e1 + c02 * e2,
+                c01 * e0 + c11 * e1 + c12 * e2,
+                c02 * e0 + c12 * e1 + c22 * e2,
+            ]
+        )
+        * inv_det
+    )
 
 
 @partial(jax.jit, static_argnames=("max_iters", "early_exit"))
@@ -77,27 +83,33 @@ def _solve_ik(
     early_exit: bool,
 ) -> IKResult:
     dt = arrays.origin.dtype
-    rr, rt = pose_to_rt(root)
+    q0_bl = q0.T
+    rr, rt = pose_to_rt(root.T)
     # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    local = mv(jnp.swapaxes(rr, -1, -2), target - rt)
-    finite = jnp.all(jnp.isfinite(local), axis=-1)
-    g_r, g_t = chain_segments(arrays, q0, ee)
-    qc0, axis, jtype, lo, hi = chain_state(arrays, q0, ee)
+    local = mtv(rr, target.T - rt)  # (3, B)
+    finite = jnp.all(jnp.isfinite(local), axis=0)
+    g_r, g_t = chain_segments(arrays, q0_bl, ee)
+    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
     p0, _ = chain_forward(g_r, g_t, axis, jtype, qc0)
-    goal = jnp.where(finite[:, None], local, p0)  # masked lanes aim at where they are
+    goal = jnp.where(finite, local, p0)  # masked lanes aim at where they already are
     lam2 = jnp.asarray(damping, dt) ** 2
-    eye = jnp.eye(3, dtype=dt)
+    eye = jnp.eye(3, dtype=dt)[..., None]
 
     def step(qc, done):
         p, jac = chain_forward(g_r, g_t, axis, jtype, qc)
         e = goal - p
         done = done | (safe_norm(e) <= tol)
-        a = jnp.einsum("bil,bjl->bij", jac, jac) + lam2 * eye
-        dq = jnp.einsum("bil,bi->bl", jac, _solve3(a, e))
-        big = jnp.max(jnp.abs(dq), axis=-1)
+        a = (
+            jnp.einsum("ilb,jlb->ijb", jac, jac) + lam2 * eye
+        )  # J Jᵀ + λ² I, (3, 3, B); einsum, see _transforms.mm
+        x = _solve3(a, e)
+        dq = (
+            x[0] * jac[0] + x[1] * jac[1] + x[2] * jac[2]
+        )  # Jᵀ (J Jᵀ + λ² I)⁻¹ e, (L, B); unrolled, see mm
+        big = jnp.max(jnp.abs(dq), axis=0)
         scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
-        qn = jnp.clip(qc + dq * scale[:, None], lo, hi)
-        return jnp.where(done[:, None], qc, qn), done
+        qn = jnp.clip(qc + dq * scale, lo, hi)
+        return jnp.where(done, qc, qn), done
 
     done0 = ~finite
     if early_exit:
@@ -118,10 +130,9 @@ def _solve_ik(
     err = safe_norm(goal - p)
     converged = finite & (err <= tol)
     err = jnp.where(finite, err, jnp.inf)
-    # Scatter the chain back into the full configuration (padded slots write to a dropped column).
-    qpad = jnp.concatenate([q0, jnp.zeros_like(q0[:, :1])], axis=1)
-    rows = jnp.arange(q0.shape[0])[:, None]
-    q = qpad.at[rows, arrays.chain_q[ee]].set(qc)[:, :-1]
+    # Scatter the chain back into the full configuration (padded slots write to a dropped row).
+    cols = jnp.arange(q0.shape[0])[None]
+    q = padded_q(q0_bl).at[arrays.chain_q[ee].T, cols].set(qc)[:-1].T
     return IKResult(q=q, err=err, converged=converged)
 
 

@@ -1,8 +1,10 @@
-"""Small rigid-transform helpers for the kinematics kernels (jnp, any batch shape).
+"""Small rigid-transform helpers for the kinematics kernels, in batch-last layout.
 
-Products of 3x3 matrices are written as broadcast-and-sum rather than
-``matmul`` so that XLA on CPU fuses them into the surrounding element-wise
-loops (a batched dot of 3x3 blocks is far slower there).
+Kernels keep the matrix axes first and the batch axes last: a rotation is
+``(3, 3, *batch)``, a vector ``(3, *batch)``. XLA on CPU vectorises along the
+minor-most axis, so a batch-last layout turns every 3x3 product into
+element-wise work over the batch (a batch-first ``(B, 3, 3)`` layout
+vectorises over an axis of length 3 and runs tens of times slower).
 """
 
 from __future__ import annotations
@@ -12,13 +14,20 @@ import numpy as np
 
 
 def mm(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
-    """Matrix product of the last two axes, ``(..., n, k) x (..., k, m)``, fusable."""
-    return jnp.sum(a[..., :, :, None] * b[..., None, :, :], axis=-2)
+    """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
+    # Unrolled over k: XLA CPU (jaxlib 0.10.2) miscompiles sum(a[:, :, None] * b[None], 1)
+    # once the batch exceeds ~10k elements (wrong values, no error).
+    return sum(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
 
 
 def mv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
-    """Matrix-vector product ``(..., n, k) x (..., k)``, fusable."""
-    return jnp.sum(a * v[..., None, :], axis=-1)
+    """Matrix-vector product ``(n, k, *batch) x (k, *batch) -> (n, *batch)``."""
+    return sum(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
+
+
+def mtv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+    """Transposed matrix-vector product ``aᵀ v``: ``(k, n, *batch) x (k, *batch) -> (n, *batch)``."""
+    return sum(a[k] * v[k : k + 1] for k in range(a.shape[0]))
 
 
 def compose(ra, ta, rb, tb):
@@ -26,56 +35,65 @@ def compose(ra, ta, rb, tb):
     return mm(ra, rb), ta + mv(ra, tb)
 
 
-def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
-    """Rodrigues: rotation by ``angle (...)`` about the unit ``axis (..., 3)``. Shape: (..., 3, 3)."""
-    c, s = jnp.cos(angle)[..., None, None], jnp.sin(angle)[..., None, None]
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
-    zero = jnp.zeros_like(x)
-    k = jnp.stack(
-        [jnp.stack([zero, -z, y], -1), jnp.stack([z, zero, -x], -1), jnp.stack([-y, x, zero], -1)],
-        -2,
+def cross(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+    """Cross product of ``(3, *batch)`` vectors."""
+    return jnp.stack(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
-    outer = axis[..., :, None] * axis[..., None, :]
-    eye = jnp.eye(3, dtype=axis.dtype)
-    return c * eye + s * k + (1.0 - c) * outer
+
+
+def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
+    """Rodrigues: rotation by ``angle (*batch)`` about the unit ``axis (3, *batch)``. Shape: (3, 3, *batch)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    x, y, z = axis[0], axis[1], axis[2]
+    v = 1.0 - c
+    return jnp.stack(
+        [
+            jnp.stack([c + x * x * v, x * y * v - z * s, x * z * v + y * s]),
+            jnp.stack([x * y * v + z * s, c + y * y * v, y * z * v - x * s]),
+            jnp.stack([x * z * v - y * s, y * z * v + x * s, c + z * z * v]),
+        ]
+    )
 
 
 def joint_motion(jtype: jnp.ndarray, axis: jnp.ndarray, value: jnp.ndarray):
     """(R, t) of a joint's motion: rotation (type 1) or translation (type 2) by ``value``; identity for 0."""
     angle = jnp.where(jtype == 1, value, 0.0)
     shift = jnp.where(jtype == 2, value, 0.0)
-    return rotation_about(axis, angle), axis * shift[..., None]
+    return rotation_about(axis, angle), axis * shift[None]
 
 
 def quat_to_matrix(quat: jnp.ndarray) -> jnp.ndarray:
-    """Rotation matrix of a quaternion ``(..., 4)`` = (w, x, y, z); normalised first. Shape: (..., 3, 3)."""
-    n2 = jnp.sum(quat * quat, axis=-1, keepdims=True)
+    """Rotation of quaternions ``(4, *batch)`` = (w, x, y, z), normalised first. Shape: (3, 3, *batch)."""
+    n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
+    ok = n2 > 0
     # Double where: a zero quaternion reads as identity and keeps gradients finite.
-    safe = jnp.where(n2 > 0, n2, 1.0)
-    q = jnp.where(n2 > 0, quat / jnp.sqrt(safe), jnp.array([1.0, 0.0, 0.0, 0.0], quat.dtype))
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    rows = [
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ]
-    return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
+    inv = jnp.where(ok, 1.0 / jnp.sqrt(jnp.where(ok, n2, 1.0)), 0.0)
+    w = jnp.where(ok, quat[0] * inv, 1.0)
+    x, y, z = quat[1] * inv, quat[2] * inv, quat[3] * inv
+    return jnp.stack(
+        [
+            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
+            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
+            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
+        ]
+    )
 
 
-def pose_to_rt(pose: jnp.ndarray):
-    """(R, t) of a 7-vector pose (x, y, z, qw, qx, qy, qz)."""
-    return quat_to_matrix(pose[..., 3:7]), pose[..., :3]
+def pose_to_rt(pose_bl: jnp.ndarray):
+    """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
+    return quat_to_matrix(pose_bl[3:7]), pose_bl[:3]
 
 
 def safe_norm(v: jnp.ndarray) -> jnp.ndarray:
-    """Euclidean norm over the last axis with a finite gradient at 0."""
-    n2 = jnp.sum(v * v, axis=-1)
+    """Euclidean norm over the first axis with a finite gradient at 0."""
+    n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     pos = n2 > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, n2, 1.0)), 0.0)
 
 
 def matrix_to_quat_np(r: np.ndarray) -> np.ndarray:
-    """Host: unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method)."""
+    """Host: unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
     m = np.asarray(r, dtype=float)
     tr = np.trace(m)
     if tr > 0:

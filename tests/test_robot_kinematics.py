@@ -1,0 +1,96 @@
+"""Robot model, FK and IK against pytorch-kinematics (the trusted reference)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import pytorch_kinematics as pk
+import torch
+
+import afford_jax  # noqa: F401  (compilation cache)
+from afford_jax.robot import EE_NAMES, Robot, parse_urdf
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot.load("armar4")
+
+
+@pytest.fixture(scope="module")
+def pk_chain(robot):
+    return pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
+
+
+def _random_q(robot, n, seed):
+    rng = np.random.default_rng(seed)
+    return rng.uniform(robot.lower, robot.upper, (n, robot.n_q))
+
+
+def test_fk_matches_pytorch_kinematics(robot, pk_chain):
+    q = _random_q(robot, 8, 0)
+    names = pk_chain.get_joint_parameter_names()
+    order = [robot.joint_names.index(n) for n in names]
+    ref = pk_chain.forward_kinematics(torch.tensor(q[:, order]))
+    root_ref = ref[robot.root_link].get_matrix().numpy()[0]
+    from afford_jax.robot._transforms import matrix_to_quat_np
+
+    root = np.concatenate([root_ref[:3, 3], matrix_to_quat_np(root_ref[:3, :3])])
+    ours = robot.fk(q, np.tile(root, (8, 1)))
+    for i, link in enumerate(robot.link_names):
+        want = ref[link].get_matrix().numpy()
+        # float32 kernels: ~1e-7 relative error over ~1.5 m of chain stays well under 1e-5 m.
+        np.testing.assert_allclose(ours[:, i, :3, 3], want[:, :3, 3], atol=1e-5)
+
+
+def test_ik_reaches_fk_targets(robot):
+    n = 64
+    rng = np.random.default_rng(1)
+    ee = rng.integers(0, 4, n)
+    q_goal = np.tile(robot.neutral, (n, 1))
+    for k, name in enumerate(EE_NAMES):
+        idx = robot.limb_joints[name]
+        m = ee == k
+        # Moderate perturbations of the neutral pose: reachable and within limits.
+        q_goal[np.ix_(m, idx)] = np.clip(
+            robot.neutral[idx] + rng.normal(0, 0.2, (m.sum(), len(idx))),
+            robot.lower[idx],
+            robot.upper[idx],
+        )
+    root = np.tile(robot.root_pose([0, 0, robot.neutral_root_height], 0.0), (n, 1))
+    targets = robot.contact_points(q_goal, root)[np.arange(n), ee]
+    res = robot.ik(
+        np.tile(robot.neutral, (n, 1)), [EE_NAMES[e] for e in ee], targets, root, max_iters=64
+    )
+    assert res.converged.mean() >= 0.9
+    assert np.all(res.q >= robot.lower - 1e-6) and np.all(res.q <= robot.upper + 1e-6)
+    got = robot.contact_points(res.q, root)[np.arange(n), ee]
+    ok = res.converged
+    # Converged lanes: FK of the returned joints is within the 1 mm tolerance (+ float32 slack).
+    assert np.all(np.linalg.norm(got[ok] - targets[ok], axis=1) <= 1e-3 + 1e-5)
+
+
+def test_ik_bad_targets(robot):
+    root = np.tile(robot.root_pose([0, 0, robot.neutral_root_height], 0.0), (3, 1))
+    targets = np.array([[np.nan, 0, 0], [np.inf, 0, 0], [10.0, 0, 0]])
+    res = robot.ik(np.tile(robot.neutral, (3, 1)), ["LH", "RH", "LF"], targets, root)
+    assert not res.converged.any()
+    assert np.all(np.isfinite(res.q))
+    assert np.isinf(res.err[0]) and np.isinf(res.err[1]) and np.isfinite(res.err[2])
+    empty = robot.ik(np.zeros((0, robot.n_q)), [], np.zeros((0, 3)), np.zeros((0, 7)))
+    assert empty.q.shape == (0, robot.n_q)
+
+
+def test_bad_urdf_and_profile(tmp_path):
+    with pytest.raises(ValueError, match="does not parse"):
+        parse_urdf(b"<robot><link name='a'>")
+    prof = (
+        (Robot.load("armar4").profile.source)
+        .read_text()
+        .replace("link: arml_wri2", "link: no_such_link")
+    )
+    p = tmp_path / "bad.yaml"
+    p.write_text(prof)
+    with pytest.raises(ValueError, match="available"):
+        Robot.load(p)
+    with pytest.raises(ValueError, match="unknown end effector"):
+        Robot.load("armar4").ee_index(["XX"])
