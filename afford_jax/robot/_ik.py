@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._chain import chain_forward, chain_segments, chain_state
+from afford_jax.robot._chain import chain_segments, chain_state
 from afford_jax.robot._fk import padded_q
 from afford_jax.robot._transforms import mtv, pose_to_rt, safe_norm
 
@@ -68,6 +68,55 @@ def _solve3(a: jnp.ndarray, e: jnp.ndarray) -> jnp.ndarray:
     )
 
 
+def _rotation(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
+    """Rodrigues, batch-first: axis (B, 3), angle (B,) -> (B, 3, 3)."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    x, y, z = axis[:, 0], axis[:, 1], axis[:, 2]
+    v = 1.0 - c
+    return jnp.stack(
+        [
+            jnp.stack([c + x * x * v, x * y * v - z * s, x * z * v + y * s], -1),
+            jnp.stack([x * y * v + z * s, c + y * y * v, y * z * v - x * s], -1),
+            jnp.stack([x * z * v - y * s, y * z * v + x * s, c + z * z * v], -1),
+        ],
+        -2,
+    )
+
+
+def _chain_point(g_r, g_t, axis, jtype, qc):
+    """Contact point (B, 3) and Jacobian (B, L, 3) of chains, batch-first.
+
+    The iteration runs batch-first with ``einsum`` contractions: on XLA CPU this
+    is about ten times faster than the batch-last element-wise form used for
+    the one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
+    against 605 ms).
+    """
+    r, t = g_r[:, 0], g_t[:, 0]
+    origins, axes = [], []
+    for k in range(qc.shape[1]):
+        ax = axis[:, k]
+        origins.append(t)
+        axes.append(jnp.einsum("bij,bj->bi", r, ax))  # the axis is unchanged by its own rotation
+        rev = jtype[:, k] == 1
+        m = _rotation(ax, jnp.where(rev, qc[:, k], 0.0))
+        shift = jnp.where(jtype[:, k] == 2, qc[:, k], 0.0)
+        t = t + jnp.einsum("bij,bj->bi", r, ax * shift[:, None])
+        r = jnp.einsum("bij,bjk->bik", r, m)
+        t = t + jnp.einsum("bij,bj->bi", r, g_t[:, k + 1])
+        r = jnp.einsum("bij,bjk->bik", r, g_r[:, k + 1])
+    o = jnp.stack(origins, 1)
+    z = jnp.stack(axes, 1)
+    jac = jnp.where(
+        (jtype == 1)[..., None], jnp.cross(z, t[:, None] - o), jnp.where((jtype == 2)[..., None], z, 0.0)
+    )
+    return t, jac
+
+
+# A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
+# it is at a joint limit or at the closest reachable point; it stops and reports not converged.
+_STALL = 1e-7
+
+
 @partial(jax.jit, static_argnames=("max_iters", "early_exit"))
 def _solve_ik(
     arrays: RobotArrays,
@@ -86,53 +135,56 @@ def _solve_ik(
     q0_bl = q0.T
     rr, rt = pose_to_rt(root.T)
     # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    local = mtv(rr, target.T - rt)  # (3, B)
-    finite = jnp.all(jnp.isfinite(local), axis=0)
+    local = mtv(rr, target.T - rt).T  # (B, 3)
+    finite = jnp.all(jnp.isfinite(local), axis=1)
     g_r, g_t = chain_segments(arrays, q0_bl, ee)
     qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
-    p0, _ = chain_forward(g_r, g_t, axis, jtype, qc0)
-    goal = jnp.where(finite, local, p0)  # masked lanes aim at where they already are
+    # Batch-first for the iterations (see _chain_point).
+    g_r = jnp.transpose(g_r, (3, 2, 0, 1))
+    g_t = jnp.transpose(g_t, (2, 1, 0))
+    axis = jnp.transpose(axis, (2, 1, 0))
+    jtype, lo, hi, qc0 = jtype.T, lo.T, hi.T, qc0.T
+    p0, _ = _chain_point(g_r, g_t, axis, jtype, qc0)
+    goal = jnp.where(finite[:, None], local, p0)  # masked lanes aim at where they already are
     lam2 = jnp.asarray(damping, dt) ** 2
-    eye = jnp.eye(3, dtype=dt)[..., None]
+    eye = jnp.eye(3, dtype=dt)
 
-    def step(qc, done):
-        p, jac = chain_forward(g_r, g_t, axis, jtype, qc)
+    def step(qc, done, prev):
+        p, jac = _chain_point(g_r, g_t, axis, jtype, qc)
         e = goal - p
-        done = done | (safe_norm(e) <= tol)
-        a = (
-            jnp.einsum("ilb,jlb->ijb", jac, jac) + lam2 * eye
-        )  # J Jᵀ + λ² I, (3, 3, B); einsum, see _transforms.mm
-        x = _solve3(a, e)
-        dq = (
-            x[0] * jac[0] + x[1] * jac[1] + x[2] * jac[2]
-        )  # Jᵀ (J Jᵀ + λ² I)⁻¹ e, (L, B); unrolled, see mm
-        big = jnp.max(jnp.abs(dq), axis=0)
+        err = safe_norm(e.T)
+        stalled = (err > tol) & (jnp.abs(prev - err) < _STALL)
+        done = done | (err <= tol) | (early_exit & stalled)
+        a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
+        x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
+        dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
+        big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
         scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
         qn = jnp.clip(qc + dq * scale, lo, hi)
-        return jnp.where(done, qc, qn), done
+        return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err)
 
     done0 = ~finite
+    prev0 = jnp.full(finite.shape, jnp.inf, dt)
     if early_exit:
 
         def cond(state):
-            i, _, done = state
+            i, _, done, _ = state
             return (i < max_iters) & ~jnp.all(done)
 
         def body(state):
-            i, qc, done = state
-            qc, done = step(qc, done)
-            return i + 1, qc, done
+            i, qc, done, prev = state
+            return (i + 1, *step(qc, done, prev))
 
-        _, qc, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), qc0, done0))
+        _, qc, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), qc0, done0, prev0))
     else:
-        qc, _ = jax.lax.fori_loop(0, max_iters, lambda _, s: step(*s), (qc0, done0))
-    p, _ = chain_forward(g_r, g_t, axis, jtype, qc)
-    err = safe_norm(goal - p)
+        qc, _, _ = jax.lax.fori_loop(0, max_iters, lambda _, s: step(*s), (qc0, done0, prev0))
+    p, _ = _chain_point(g_r, g_t, axis, jtype, qc)
+    err = safe_norm((goal - p).T)
     converged = finite & (err <= tol)
     err = jnp.where(finite, err, jnp.inf)
     # Scatter the chain back into the full configuration (padded slots write to a dropped row).
     cols = jnp.arange(q0.shape[0])[None]
-    q = padded_q(q0_bl).at[arrays.chain_q[ee].T, cols].set(qc)[:-1].T
+    q = padded_q(q0_bl).at[arrays.chain_q[ee].T, cols].set(qc.T)[:-1].T
     return IKResult(q=q, err=err, converged=converged)
 
 
