@@ -53,6 +53,29 @@ def test_demonstrations_are_deterministic_and_mirrored(body):
         demonstration_targets(body, n_motions=0)
 
 
+def test_demonstrator_leans_on_reachable_surfaces(body):
+    demos = demonstration_targets(body, n_motions=12, seed=5)
+    h0 = body.neutral_root_height
+    hand_frames = frames = 0
+    for d in demos:
+        frames += len(d.t)
+        hand_frames += int(d.contact[:, :2].any(axis=1).sum())
+        assert (d.root_pos[:, 2] >= h0 - 0.2 - 1e-9).all()  # a moderate crouch only
+        for i in (0, 1):
+            held = d.contact[:, i]
+            if not held.any():
+                continue
+            # Every held hand point is on a surface of its side and, in the generated walks
+            # (mirrors rely on the robot's symmetry), within the arm's reach.
+            if not d.name.endswith("_mirror"):
+                assert body.reachable(i, d.ee[held, i] - d.root_pos[held]).all()
+            side = 1 if i == 0 else -1
+            tops = {round(s.z, 9) for s in d.hallway.surfaces if s.side == side}
+            assert {round(z, 9) for z in d.ee[held, i, 2]} <= tops
+    # Support is used much of the time (the surfaces cover only part of each walk).
+    assert hand_frames / frames > 0.2
+
+
 def test_segmentation_recovers_generated_contacts(motions, analyses):
     frames = sum(len(m.t) for m in motions)
     agree = sum(

@@ -13,9 +13,11 @@ models) runs on them exactly as it would on recorded motions. What it assumes:
   double-support phase; the pelvis advances with the feet and sways over the
   stance foot;
 - hands hang and swing opposite to the legs; when a table or rail lies within
-  the arm's reach (``BodyModel.reachable``) the demonstrator places the hand on
-  it with some probability, keeps it there while it stays within reach (up to
-  a few steps) and lets go, then may grasp again further on;
+  the arm's reach (``BodyModel.reachable``) the demonstrator almost always
+  (probability 0.85-1 per motion) places the hand on it as a foot lands, keeps
+  it there while it stays within reach (up to a few steps), lets go as a foot
+  lifts and grasps again further on; with surfaces on both sides both hands
+  do so, each on its own side;
 - contact ground truth: a foot touches the floor while it is not swinging, a
   hand touches a surface between its touch-down and release times.
 
@@ -156,11 +158,18 @@ def generate_walk(
 
     # Hand supports: planned first, because the demonstrator crouches to reach a surface.
     walk_window = (t_stand0 + t_settle + 0.2, t_walk_end - 0.3)
-    p_use = float(rng.uniform(0.5, 0.95))
+    p_use = float(rng.uniform(0.85, 1.0))
+    feet = contact[:, [LF, RF]]
+    # Hands touch down and let go together with a foot (no extra support phase in between):
+    # first frames of a foot contact or a swing, and last frames before one.
+    lands = np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1
+    lifts = np.flatnonzero((feet[:-1] & ~feet[1:]).any(axis=1))
+    ons, offs = np.union1d(lands, lifts + 1), np.union1d(lifts, lands - 1)
     episodes = []
     for i in range(2):
-        prefer = [times[ep["on"]] for ep in episodes]  # the second hand likes to join the first
-        episodes += _plan_hand(rng, i, hallway, body, times, root, walk_window, p_use, h0, prefer)
+        episodes += _plan_hand(
+            rng, i, hallway, body, times, root, walk_window, p_use, h0, ons, offs
+        )
     for ep in episodes:
         w = np.interp(
             times,
@@ -174,13 +183,14 @@ def generate_walk(
         )
         root[:, 2] = np.minimum(root[:, 2], base_z + w * (ep["h"] - base_z))
     kept = []
-    for (
-        ep
-    ) in episodes:  # the other hand's crouch may move this one out of reach: cut the hold short
+    for ep in episodes:
+        # The other hand's crouch may move this one out of reach: let go at an earlier lift-off.
         idx = np.arange(ep["on"], ep["off"] + 1)
         ok = body.reachable(ep["i"], ep["target"][None] - root[idx])
         if not ok.all():
-            ep["off"] = ep["on"] + int(np.argmin(ok)) - 2
+            last = ep["on"] + int(np.argmin(ok)) - 2
+            earlier = offs[offs <= last]
+            ep["off"] = int(earlier[-1]) if len(earlier) else ep["on"]
         if ep["off"] - ep["on"] >= int(0.3 / dt):
             kept.append(ep)
 
@@ -200,56 +210,77 @@ def generate_walk(
     return DemoTargets(name, times, root, ee, contact, hallway)
 
 
-def _plan_hand(rng, i, hallway, body, times, root, window, p_use, h0, prefer) -> list[dict]:
-    """Hand-support episodes of hand ``i`` (0 = LH, 1 = RH) with their crouch heights."""
+def _plan_hand(rng, i, hallway, body, times, root, window, p_use, h0, ons, offs) -> list[dict]:
+    """Hand-support episodes of hand ``i`` (0 = LH, 1 = RH) with their crouch heights.
+
+    As soon as the hand is free and a surface beside it is within reach, the hand goes
+    down (with probability ``p_use``), as far ahead as it reaches; it stays while the
+    surface stays within reach (up to a few steps), lets go and grasps again further on.
+    Touch-down and release snap to a foot event close by (``ons`` / ``offs``: frames where
+    a hand can touch down / let go together with a foot), as a walker times them.
+    """
     side = 1 if i == 0 else -1
     surfaces = [s for s in hallway.surfaces if s.side == side]
     dt = times[1] - times[0]
     out: list[dict] = []
-    cursor = window[0]
+    free_from = window[0]  # the hand is back at rest (or idle) from this time on
+    ahead = np.arange(0.6, 0.0, -0.02)  # candidate forward offsets of the hand (m)
     while surfaces:
-        later = [t for t in prefer if t > cursor + 0.1]
-        if later and rng.uniform() < 0.7:
-            t_on = later[0] + float(rng.uniform(-0.1, 0.3))
-        else:
-            t_on = cursor + float(rng.uniform(0.1, 0.8))
+        reach = float(rng.uniform(0.12, 0.25))
+        k_on = int(np.searchsorted(times, free_from + reach))
+        # Touch down with a foot event when one comes soon.
+        soon = ons[(ons >= k_on) & (ons <= k_on + int(0.2 / dt))]
+        if len(soon):
+            k_on = int(soon[0])
+        t_on = times[min(k_on, len(times) - 1)]
         if t_on + 0.5 > window[1]:
             break
-        k_on = int(np.searchsorted(times, t_on))
-        found = None
-        for _ in range(10):  # a few tries at a reachable spot on a surface beside the hand
+        if rng.uniform() > p_use:
+            free_from = t_on
+            continue
+        hold = float(rng.uniform(1.5, 4.0))
+        idx = np.flatnonzero((times >= t_on) & (times <= min(t_on + hold, window[1])))
+        best = None
+        for _ in range(4):  # a few tries at a reachable spot on a surface beside the hand
             surf = surfaces[int(rng.integers(len(surfaces)))]
-            x = root[k_on, 0] + float(rng.uniform(0.1, 0.45))
-            if not surf.x0 + 0.05 <= x <= surf.x1 - 0.05:
-                continue
             if surf.kind == "table":
                 y = side * (surf.near_edge + float(rng.uniform(0.02, 0.08)))
             else:
                 y = 0.5 * (surf.y0 + surf.y1)
-            target = np.array([x, y, surf.z])
-            # Crouch so that the surface is a little below the root (within the leg's comfort).
-            h = float(np.clip(surf.z + rng.uniform(-0.02, 0.08), h0 - 0.25, h0 - 0.04))
-            if body.reachable(i, (target - [*root[k_on, :2], h])[None])[0]:
-                found = (target, h)
-                break
-        if found is None or rng.uniform() > p_use:
-            cursor = t_on
+            # Crouch so that the surface is about level with the root (within the leg's comfort).
+            h = float(np.clip(surf.z + rng.uniform(-0.02, 0.04), h0 - 0.2, h0 - 0.04))
+            # Where on the surface the hand stays within reach longest as the body walks on.
+            x = root[k_on, 0] + ahead - float(rng.uniform(0.0, 0.04))
+            x = x[(x >= surf.x0 + 0.05) & (x <= surf.x1 - 0.05)]
+            if len(x) == 0:
+                continue
+            rel = np.stack(
+                [x[:, None] - root[idx, 0], np.broadcast_to(y - root[idx, 1], (len(x), len(idx)))],
+                axis=-1,
+            )
+            rel = np.concatenate([rel, np.full((*rel.shape[:2], 1), surf.z - h)], axis=-1)
+            ok = body.reachable(i, rel.reshape(-1, 3)).reshape(rel.shape[:2])
+            run = np.where(ok.all(axis=1), len(idx), np.argmin(ok, axis=1))
+            j = int(np.argmax(run))
+            if run[j] > 0 and (best is None or run[j] > best[2]):
+                best = (np.array([x[j], y, surf.z]), h, int(run[j]))
+        if best is None:
+            free_from += 0.1
             continue
-        target, h = found
-        # Hold while within reach, for up to a few steps.
-        hold = float(rng.uniform(0.8, 3.0))
-        idx = np.flatnonzero((times >= times[k_on]) & (times <= min(t_on + hold, window[1])))
-        rel = target[None] - np.c_[root[idx, :2], np.full(len(idx), h)]
-        ok = body.reachable(i, rel)
-        k_off = idx[0] + (int(np.argmin(ok)) if not ok.all() else len(idx)) - 3
+        target, h, run = best
+        # Let go while still within reach (a few frames' margin), with a foot event when one
+        # came shortly before.
+        last = int(idx[0] + run - 2)
+        recent = offs[(offs <= last) & (offs >= last - int(0.2 / dt))]
+        k_off = int(recent[-1]) if len(recent) else last
         if k_off - k_on < int(0.3 / dt):
-            cursor = t_on
+            free_from += 0.1
             continue
-        ep = {"i": i, "on": k_on, "off": int(k_off), "target": target, "h": h}
-        ep["reach"] = float(rng.uniform(0.3, 0.5))
-        ep["back"] = float(rng.uniform(0.3, 0.5))
+        ep = {"i": i, "on": int(k_on), "off": k_off, "target": target, "h": h}
+        ep["reach"] = reach
+        ep["back"] = float(rng.uniform(0.12, 0.25))
         out.append(ep)
-        cursor = times[k_off] + ep["back"]
+        free_from = times[ep["off"]] + ep["back"]
     return out
 
 

@@ -3,7 +3,7 @@
 Every supporting surface is a horizontal rectangle ``[x0, x1] x [y0, y1]`` at
 height ``z`` in the world frame of a demonstration (path along +x from the
 origin, floor at z = 0). The floor is implicit and unbounded. Tables are deep
-rectangles whose near edge lies 0.3-0.6 m to the side of the path at heights
+rectangles whose near edge lies 0.3-0.5 m to the side of the path at heights
 0.65-1.0 m; rails are 5 cm wide bars at 0.8-1.0 m. Distances to surfaces feed
 the contact segmentation.
 """
@@ -61,23 +61,29 @@ class Hallway:
 
 
 def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hallway:
-    """A hallway 3-6 m long with 0-2 tables or rails per side at random places."""
+    """A hallway 3-6 m long with long runs of tables or rails on one or both sides.
+
+    Almost every hallway has support: both sides with probability 0.6, one side
+    (left or right alike) with 0.37, none with 0.03. A side holds one or two runs.
+    """
     length = float(rng.uniform(3.0, 6.0)) if length is None else float(length)
+    u = float(rng.uniform())
+    sides = (1, -1) if u < 0.6 else (1,) if u < 0.785 else (-1,) if u < 0.97 else ()
     surfaces: list[Surface] = []
-    for side in (1, -1):
-        n = int(rng.choice([0, 1, 2], p=[0.1, 0.5, 0.4]))
+    for side in sides:
+        n = int(rng.choice([1, 2], p=[0.7, 0.3]))
         # Keep the neutral stances at both ends free of surfaces.
         cursor = 0.6
         for _ in range(n):
             if cursor > length - 1.4:
                 break
             kind = "rail" if rng.uniform() < 0.3 else "table"
-            x0 = cursor + float(rng.uniform(0.0, 0.8))
-            run = float(rng.uniform(0.8, 2.5)) if kind == "table" else float(rng.uniform(1.5, 4.0))
+            x0 = cursor + float(rng.uniform(0.0, 0.3))
+            run = float(rng.uniform(2.0, 5.0)) if kind == "table" else float(rng.uniform(2.5, 5.0))
             x1 = min(x0 + run, length - 0.5)
             if x1 - x0 < 0.6:
                 break
-            edge = float(rng.uniform(0.3, 0.6))
+            edge = float(rng.uniform(0.3, 0.5))
             if kind == "table":
                 z = float(rng.uniform(0.65, 1.0))
                 depth = float(rng.uniform(0.5, 0.9))
@@ -86,7 +92,7 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
                 depth = RAIL_WIDTH
             y_near, y_far = side * edge, side * (edge + depth)
             surfaces.append(Surface(kind, x0, x1, min(y_near, y_far), max(y_near, y_far), z))
-            cursor = x1 + 0.3
+            cursor = x1 + float(rng.uniform(0.2, 0.5))
     return Hallway(length, tuple(surfaces))
 
 

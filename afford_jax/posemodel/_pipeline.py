@@ -138,7 +138,13 @@ def regenerate(
     except ImportError:
         report["arpa"] = "skipped: afford_jax.ngram is not available"
     else:
-        model = train_ngram(models.sentences, order=NGRAM_ORDER, variant="interpolated")
+        # Every configuration pose is in the model's vocabulary, seen in the corpus or not.
+        model = train_ngram(
+            models.sentences,
+            order=NGRAM_ORDER,
+            variant="interpolated",
+            vocab=[str(n) for n in models.vocabulary.names],
+        )
         write_arpa(model, out / arpa_path(robot.name).name)
         report["arpa"] = str(out / arpa_path(robot.name).name)
     return report
