@@ -23,6 +23,7 @@ SUITES: dict[str, str] = {
     "scene": "afford_jax.bench._scene",
     "ngram": "afford_jax.bench._ngram",
     "affordance": "afford_jax.bench._affordance",
+    "kinematics": "afford_jax.bench._kinematics",
 }
 
 

@@ -1,0 +1,277 @@
+"""Kinematics benchmark: FK configurations/s and IK limb solves/s, side by side with pytorch-kinematics.
+
+FK (``benchmark="fk"``): world transforms of every link of ARMAR-4 for random
+configurations within the limits; ours is ``fk_links``, the baseline
+``Chain.forward_kinematics`` (all frames), both float32 on the CPU.
+
+IK (``benchmark="ik"``): position-only limb IK for one arm (LH) and one leg
+(LF). Targets are FK of random limb configurations within the limits (the rest
+of the body at the neutral pose, so every target is reachable); every solve
+starts from the neutral pose. Both solvers aim at the contact link's origin
+(our arrays get a zero contact offset, so the two solve identical problems),
+with a 1 mm tolerance and at most 64 iterations. The baseline is
+``pk.PseudoInverseIK`` on the limb's ``SerialChain`` (from the parent of the
+limb's first joint to the contact link), one retry from the neutral limb
+configuration, clamped to the joint limits each step; rotation is taken out by
+``orientation_weight=0`` (rotation rows of the Jacobian and error are zero)
+and ``rot_tolerance=1e9`` (so convergence is the position test only), and
+no-improvement early stopping is off (its criterion includes the rotation
+error). ``success`` and the error percentiles are measured the same way for
+both: the float64 pytorch-kinematics FK of the returned limb joints against
+the target. The baseline is timed after an untimed warm-up call, with the
+faster of 1 and all torch threads (``torch_threads``); a batch above
+``_PK_IK_MAX`` would run it on a subset, which the record names (``subset``).
+
+Our ``compile_s`` is ``lower().compile()``; the baseline's is 0 (eager torch).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from afford_jax.bench import time_host, time_jitted
+
+_TOL = 1e-3
+_ITERS = 64
+_LIMBS = ("LH", "LF")
+_PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
+
+
+def _best_host(fn, repeats: int):
+    """Baseline timing: one untimed warm-up call, then the faster of 1 and all torch threads.
+
+    Eager torch pays per-op overhead that extra threads only add to at small
+    batches, so the baseline gets whichever thread count suits it.
+    """
+    import torch
+
+    fn()
+    best = None
+    for threads in sorted({1, os.cpu_count() or 1}):
+        torch.set_num_threads(threads)
+        s, out = time_host(fn, repeats=repeats, min_time=0.0 if repeats == 1 else 0.2)
+        if best is None or s < best[0]:
+            best = (s, out, threads)
+    torch.set_num_threads(os.cpu_count() or 1)
+    return best
+
+
+def _load():
+    import jax.numpy as jnp  # noqa: F401  (jax set up before torch threads)
+    import pytorch_kinematics as pk
+    import torch
+
+    import afford_jax  # noqa: F401  (compilation cache)
+    from afford_jax.robot import Robot
+
+    robot = Robot.load("armar4")
+    urdf = open(robot.urdf_path, "rb").read()
+    chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
+    chain64 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float64)
+    return robot, urdf, chain32, chain64
+
+
+def _urdf_root(robot, chain64):
+    """Root pose (7,) that makes our world frame the URDF base frame (pk's frame)."""
+    import torch
+
+    from afford_jax.robot._transforms import matrix_to_quat_np
+
+    m = chain64.forward_kinematics(torch.zeros(1, robot.n_q, dtype=torch.float64))
+    t = m[robot.root_link].get_matrix().numpy()[0]
+    return np.concatenate([t[:3, 3], matrix_to_quat_np(t[:3, :3])])
+
+
+def _fk_records(robot, chain32, root7, batches) -> list[dict]:
+    import jax.numpy as jnp
+    import torch
+
+    from afford_jax.robot._fk import _fk_links
+
+    order = [robot.joint_names.index(n) for n in chain32.get_joint_parameter_names()]
+    rng = np.random.default_rng(0)
+    out = []
+    for b in batches:
+        q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
+        root = np.tile(root7, (b, 1)).astype(np.float32)
+        compile_s, run_s, ours = time_jitted(
+            _fk_links, robot.arrays, jnp.asarray(q), jnp.asarray(root)
+        )
+        th = torch.as_tensor(q[:, order])
+        with torch.no_grad():
+            pk_s, ref, threads = _best_host(lambda th=th: chain32.forward_kinematics(th), 3)
+        names = list(robot.link_names)
+        want = np.stack([ref[n].get_matrix().numpy()[:, :3, 3] for n in names], 1)
+        err = float(np.abs(np.asarray(ours)[:, :, :3, 3] - want).max())
+        common = {"benchmark": "fk", "batch": b, "limb": "all", "max_diff_m": err}
+        out.append(
+            {
+                **common,
+                "impl": "afford_jax",
+                "per_s": b / run_s,
+                "success": None,
+                "compile_s": compile_s,
+                "run_s": run_s,
+                "speedup_vs_pk": pk_s / run_s,
+            }
+        )
+        out.append(
+            {
+                **common,
+                "impl": "pytorch_kinematics",
+                "per_s": b / pk_s,
+                "success": None,
+                "compile_s": 0.0,
+                "run_s": pk_s,
+                "torch_threads": threads,
+            }
+        )
+    return out
+
+
+def _limb_problem(robot, chain64, root7, name: str, b: int, seed: int):
+    """Targets (world and limb-base frame), neutral starts and the limb's pk serial chain (float64)."""
+    import pytorch_kinematics as pk
+
+    from afford_jax.robot import EE_NAMES, parse_urdf
+
+    e = EE_NAMES.index(name)
+    idx = robot.limb_joints[name]
+    rng = np.random.default_rng(seed)
+    q = np.tile(robot.neutral, (b, 1))
+    q[:, idx] = rng.uniform(robot.lower[idx], robot.upper[idx], (b, len(idx)))
+    links = robot.fk(q, np.tile(root7, (b, 1)))
+    li = robot.link_names.index(robot.ee_link[name])
+    target = links[:, li, :3, 3]
+    # The limb's serial chain starts at the parent link of its first joint.
+    parent = parse_urdf(robot.urdf_path).joints[robot.joint_names[idx[0]]].parent
+    serial = pk.SerialChain(chain64, robot.ee_link[name], parent)
+    assert serial.get_joint_parameter_names() == [robot.joint_names[i] for i in idx]
+    neutral_links = robot.fk(robot.neutral[None], root7[None])[0]
+    w_t_base = neutral_links[robot.link_names.index(parent)]
+    base_t_w = np.linalg.inv(w_t_base)
+    target_base = target @ base_t_w[:3, :3].T + base_t_w[:3, 3]
+    return e, idx, target, target_base, serial
+
+
+def _errors(serial64, q_limb: np.ndarray, target_base: np.ndarray) -> np.ndarray:
+    """Reference position error (m): float64 pk FK of the limb joints against the target."""
+    import torch
+
+    with torch.no_grad():
+        m = serial64.forward_kinematics(torch.as_tensor(q_limb, dtype=torch.float64))
+    return np.linalg.norm(m.get_matrix().numpy()[:, :3, 3] - target_base, axis=1)
+
+
+def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
+    import jax
+    import jax.numpy as jnp
+    import jax_dataclasses as jdc
+    import pytorch_kinematics as pk
+    import torch
+
+    from afford_jax.robot._ik import _solve_ik
+
+    # Zero contact offsets: both solvers aim at the contact link's origin.
+    arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))
+    kernel = jax.jit(
+        lambda *a: _solve_ik(*a, max_iters=_ITERS, early_exit=True)  # static options bound
+    )
+    chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
+    out = []
+    for name in _LIMBS:
+        for b in batches:
+            e, idx, target, target_base, serial64 = _limb_problem(
+                robot, chain64, root7, name, b, seed=10 + b
+            )
+            f32 = np.float32
+            args = (
+                arrays,
+                jnp.asarray(np.tile(robot.neutral, (b, 1)), f32),
+                jnp.full((b,), e, jnp.int32),
+                jnp.asarray(target, f32),
+                jnp.asarray(np.tile(root7, (b, 1)), f32),
+                jnp.asarray(_TOL, f32),
+                jnp.asarray(0.02, f32),
+                jnp.asarray(0.3, f32),
+            )
+            compile_s, run_s, res = time_jitted(kernel, *args, repeats=3, min_time=0.5)
+            err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
+            ours = {
+                "benchmark": "ik",
+                "impl": "afford_jax",
+                "batch": b,
+                "limb": name,
+                "per_s": b / run_s,
+                "success": float(np.mean(err <= _TOL)),
+                "compile_s": compile_s,
+                "run_s": run_s,
+                "err_p50_mm": float(np.percentile(err, 50) * 1e3),
+                "err_p99_mm": float(np.percentile(err, 99) * 1e3),
+            }
+            # Baseline: same targets, same start, same tolerance and iteration budget.
+            n = min(b, _PK_IK_MAX)
+            serial32 = pk.SerialChain(chain32, robot.ee_link[name], serial64._root.name)
+            lim = torch.tensor(
+                np.stack([robot.lower[idx], robot.upper[idx]], 1), dtype=torch.float32
+            )
+            q0 = torch.tensor(robot.neutral[idx], dtype=torch.float32)[None]
+            tgt = torch.tensor(target_base[:n], dtype=torch.float32)
+            poses = pk.Transform3d(pos=tgt, dtype=torch.float32)
+
+            def solve(poses=poses, serial32=serial32, lim=lim, q0=q0):
+                ik = pk.PseudoInverseIK(
+                    serial32,
+                    pos_tolerance=_TOL,
+                    rot_tolerance=1e9,
+                    retry_configs=q0,
+                    joint_limits=lim,
+                    max_iterations=_ITERS,
+                    orientation_weight=0.0,
+                    early_stopping_no_improvement=None,
+                    clamp_to_limits=True,
+                    enforce_joint_limits=False,
+                )
+                return ik.solve(poses)
+
+            pk_s, sol, threads = _best_host(solve, 1 if n >= 64 else 3)
+            q_pk = sol.solutions[:, 0].numpy().astype(np.float64)
+            err_pk = _errors(serial64, q_pk, target_base[:n])
+            base = {
+                "benchmark": "ik",
+                "impl": "pytorch_kinematics",
+                "batch": b,
+                "limb": name,
+                "per_s": n / pk_s,
+                "success": float(np.mean(err_pk <= _TOL)),
+                "compile_s": 0.0,
+                "run_s": pk_s,
+                "torch_threads": threads,
+                "err_p50_mm": float(np.percentile(err_pk, 50) * 1e3),
+                "err_p99_mm": float(np.percentile(err_pk, 99) * 1e3),
+            }
+            if n < b:
+                base["subset"] = n  # timed and scored on the first n lanes of the same targets
+            ours["speedup_vs_pk"] = ours["per_s"] / base["per_s"]
+            out += [ours, base]
+    return out
+
+
+def run(quick: bool) -> list[dict]:
+    import torch
+
+    torch.set_num_threads(os.cpu_count() or 1)
+    t0 = time.perf_counter()
+    robot, urdf, chain32, chain64 = _load()
+    root7 = _urdf_root(robot, chain64)
+    batches = (1, 64) if quick else (1, 64, 1024, 16384)
+    records = _fk_records(robot, chain32, root7, batches)
+    records += _ik_records(robot, urdf, chain64, root7, batches)
+    load = os.getloadavg()[0]
+    for r in records:
+        r["load1"] = round(load, 2)
+    records[-1]["suite_s"] = time.perf_counter() - t0
+    return records
