@@ -16,6 +16,7 @@ VERBS: dict[str, tuple[str, str]] = {
     "bench": ("afford_jax.bench", "throughput benchmarks, side by side with baselines"),
     "poses": ("afford_jax.posemodel._cli", "regenerate the pose vocabulary, demonstration corpus and models shipped in posemodel/data"),
     "train": ("afford_jax.ngram._cli", "train an n-gram pose-transition model (ARPA)"),
+    "robot": ("afford_jax.robot._cli", "kinematics demo: load a robot, FK and batched IK"),
 }
 
 EXIT_OK, EXIT_NOT_FOUND, EXIT_BAD_INPUT = 0, 1, 2
