@@ -60,7 +60,7 @@ def test_demonstrator_leans_on_reachable_surfaces(body):
     for d in demos:
         frames += len(d.t)
         hand_frames += int(d.contact[:, :2].any(axis=1).sum())
-        assert (d.root_pos[:, 2] >= h0 - 0.2 - 1e-9).all()  # a moderate crouch only
+        assert (d.root_pos[:, 2] >= h0 - 0.24 - 1e-9).all()  # a moderate crouch only
         for i in (0, 1):
             held = d.contact[:, i]
             if not held.any():
@@ -74,6 +74,28 @@ def test_demonstrator_leans_on_reachable_surfaces(body):
             assert {round(z, 9) for z in d.ee[held, i, 2]} <= tops
     # Support is used much of the time (the surfaces cover only part of each walk).
     assert hand_frames / frames > 0.2
+
+
+def test_hand_grasps_are_coupled_to_the_gait(body):
+    """Hands touch down as a foot lands and let go as a foot lifts; no support, no hands."""
+    demos = demonstration_targets(body, n_motions=16, seed=2)
+    plain = 0
+    for d in demos:
+        feet = d.contact[:, 2:]
+        if not d.hallway.surfaces:
+            plain += 1
+            assert not d.contact[:, :2].any()
+        heights = [s.z for s in d.hallway.surfaces if s.kind == "table"]
+        assert all(0.65 <= z <= 0.95 for z in heights)
+        lands = set(np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1)
+        lifts = set(np.flatnonzero((feet[:-1] & ~feet[1:]).any(axis=1)) + 1)
+        for i in (0, 1):
+            h = d.contact[:, i].astype(int)
+            on = np.flatnonzero(np.diff(h) == 1) + 1
+            off = np.flatnonzero(np.diff(h) == -1) + 1
+            assert set(on) <= lands  # no extra support phase at a hand touch-down
+            assert set(off) <= lifts  # ... nor at a release
+    assert 0 < plain < len(demos)  # some walks have no surface at all
 
 
 def test_segmentation_recovers_generated_contacts(motions, analyses):

@@ -87,7 +87,9 @@ def generate_walk(
     foot_z = n0[[LF, RF], 2]
     half_width = 0.5 * abs(n0[LF, 1] - n0[RF, 1])
     # Per-motion style: stride, timing, stance width, pelvis height, swing height.
-    stride = float(rng.uniform(0.25, 0.45))
+    # Short, careful steps (a hallway walk, supports or not): a hand placed at one foot's
+    # touch-down stays within reach through the other foot's step.
+    stride = float(rng.uniform(0.18, 0.26))
     # Phase boundaries on the frame grid: a swing's first frame is clearly off the floor.
     t_single = dt * round(float(rng.uniform(0.45, 0.6)) / dt)
     t_double = dt * max(2, round(float(rng.uniform(0.12, 0.2)) / dt))
@@ -158,40 +160,42 @@ def generate_walk(
 
     # Hand supports: planned first, because the demonstrator crouches to reach a surface.
     walk_window = (t_stand0 + t_settle + 0.2, t_walk_end - 0.3)
-    p_use = float(rng.uniform(0.85, 1.0))
-    feet = contact[:, [LF, RF]]
-    # Hands touch down and let go together with a foot (no extra support phase in between):
-    # first frames of a foot contact or a swing, and last frames before one.
-    lands = np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1
-    lifts = np.flatnonzero((feet[:-1] & ~feet[1:]).any(axis=1))
-    ons, offs = np.union1d(lands, lifts + 1), np.union1d(lifts, lands - 1)
-    episodes = []
+    lands = {f: [] for f in (LF, RF)}  # first contact frame after each swing, per foot
+    lifts = {f: [] for f in (LF, RF)}  # first swing frame, per foot
+    for foot, t0, *_ in steps:
+        k_lift = int(np.argmax((times > t0) & ~contact[:, foot]))
+        k_land = k_lift + int(np.argmax(contact[k_lift:, foot]))
+        lifts[foot].append(k_lift)
+        lands[foot].append(k_land)
+    # Gait coupling: each hand re-grasps while its own-side foot swings (the hands alternate);
+    # some demonstrators move both hands together, with the first swing foot.
+    together = rng.uniform() < 0.25
+    coupled = (first, first) if together else (LF, RF)
+    holds = []
     for i in range(2):
-        episodes += _plan_hand(
-            rng, i, hallway, body, times, root, walk_window, p_use, h0, ons, offs
-        )
-    for ep in episodes:
-        w = np.interp(
+        holds += _plan_hand(
+            rng,
+            i,
+            hallway,
+            body,
             times,
-            [
-                times[ep["on"]] - ep["reach"],
-                times[ep["on"]],
-                times[ep["off"]],
-                times[ep["off"]] + ep["back"],
-            ],
-            [0.0, 1.0, 1.0, 0.0],
+            root,
+            walk_window,
+            h0,
+            lands[coupled[i]],
+            lifts[coupled[i]],
         )
+    # Crouch: the pelvis goes down before the first grasp of a surface and stays down while
+    # the hand keeps using it (one level per surface, no bobbing between grasps).
+    for ep in holds:
+        t_a, t_b = times[ep["on"]] - 0.5, times[ep["off"]] + 0.6
+        w = np.interp(times, [t_a - 0.4, t_a, t_b, t_b + 0.4], [0.0, 1.0, 1.0, 0.0])
         root[:, 2] = np.minimum(root[:, 2], base_z + w * (ep["h"] - base_z))
     kept = []
-    for ep in episodes:
-        # The other hand's crouch may move this one out of reach: let go at an earlier lift-off.
+    for ep in holds:
+        # The other hand's crouch may move this one out of reach: skip that grasp.
         idx = np.arange(ep["on"], ep["off"] + 1)
-        ok = body.reachable(ep["i"], ep["target"][None] - root[idx])
-        if not ok.all():
-            last = ep["on"] + int(np.argmin(ok)) - 2
-            earlier = offs[offs <= last]
-            ep["off"] = int(earlier[-1]) if len(earlier) else ep["on"]
-        if ep["off"] - ep["on"] >= int(0.3 / dt):
+        if body.reachable(ep["i"], ep["target"][None] - root[idx]).all():
             kept.append(ep)
 
     # Hands at rest: hanging, slightly bent, swinging against the legs.
@@ -205,102 +209,109 @@ def generate_walk(
         rest[:, i] = root * [1.0, 1.0, 0.0] + n0[hand] + bend
         rest[:, i, 0] += swing_x
     ee[:, LH], ee[:, RH] = rest[:, 0], rest[:, 1]
-    for ep in kept:
-        _write_hand(ep, times, rest[:, ep["i"]], ee, contact)
+    for i in range(2):
+        _write_hand([ep for ep in kept if ep["i"] == i], times, rest[:, i], ee, contact)
     return DemoTargets(name, times, root, ee, contact, hallway)
 
 
-def _plan_hand(rng, i, hallway, body, times, root, window, p_use, h0, ons, offs) -> list[dict]:
-    """Hand-support episodes of hand ``i`` (0 = LH, 1 = RH) with their crouch heights.
+def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> list[dict]:
+    """Grasps of hand ``i`` (0 = LH, 1 = RH): one per stride of its coupled foot.
 
-    As soon as the hand is free and a surface beside it is within reach, the hand goes
-    down (with probability ``p_use``), as far ahead as it reaches; it stays while the
-    surface stays within reach (up to a few steps), lets go and grasps again further on.
-    Touch-down and release snap to a foot event close by (``ons`` / ``offs``: frames where
-    a hand can touch down / let go together with a foot), as a walker times them.
+    The hand touches down on a surface beside it as the coupled foot lands, keeps it through
+    the double support, the other foot's step and the next double support, and lets go as
+    the coupled foot lifts off; it moves forward while that foot swings and grasps again as
+    it lands. ``lands`` / ``lifts`` are the coupled foot's landing / first swing frames. A
+    grasp needs a spot on a surface of the hand's side that stays within reach for the whole
+    hold (at the crouch the surface asks for); the demonstrator uses almost every one.
     """
     side = 1 if i == 0 else -1
     surfaces = [s for s in hallway.surfaces if s.side == side]
-    dt = times[1] - times[0]
     out: list[dict] = []
-    free_from = window[0]  # the hand is back at rest (or idle) from this time on
-    ahead = np.arange(0.6, 0.0, -0.02)  # candidate forward offsets of the hand (m)
-    while surfaces:
-        reach = float(rng.uniform(0.12, 0.25))
-        k_on = int(np.searchsorted(times, free_from + reach))
-        # Touch down with a foot event when one comes soon.
-        soon = ons[(ons >= k_on) & (ons <= k_on + int(0.2 / dt))]
-        if len(soon):
-            k_on = int(soon[0])
-        t_on = times[min(k_on, len(times) - 1)]
-        if t_on + 0.5 > window[1]:
-            break
-        if rng.uniform() > p_use:
-            free_from = t_on
+    if not surfaces:
+        return out
+    p_use = float(rng.uniform(0.9, 1.0))
+    # Per surface: where across it the hand goes, and the crouch that brings it level.
+    style = {}
+    for s in surfaces:
+        if s.kind == "table":
+            y = side * (s.near_edge + float(rng.uniform(0.02, 0.06)))
+        else:
+            y = 0.5 * (s.y0 + s.y1)
+        h = float(np.clip(s.z + rng.uniform(-0.1, -0.04), h0 - 0.24, h0 - 0.04))
+        style[s] = (y, h)
+    bias = float(rng.uniform(-0.03, 0.03))  # how far ahead within the reachable span
+    lifts = np.asarray(lifts)
+    for k_on in lands:
+        if times[k_on] < window[0]:
             continue
-        hold = float(rng.uniform(1.5, 4.0))
-        idx = np.flatnonzero((times >= t_on) & (times <= min(t_on + hold, window[1])))
+        later = lifts[lifts > k_on]
+        if not len(later) or times[later[0] - 1] > window[1]:
+            break
+        k_off = int(later[0]) - 1
+        idx = np.arange(k_on, k_off + 1)
         best = None
-        for _ in range(4):  # a few tries at a reachable spot on a surface beside the hand
-            surf = surfaces[int(rng.integers(len(surfaces)))]
-            if surf.kind == "table":
-                y = side * (surf.near_edge + float(rng.uniform(0.02, 0.08)))
-            else:
-                y = 0.5 * (surf.y0 + surf.y1)
-            # Crouch so that the surface is about level with the root (within the leg's comfort).
-            h = float(np.clip(surf.z + rng.uniform(-0.02, 0.04), h0 - 0.2, h0 - 0.04))
-            # Where on the surface the hand stays within reach longest as the body walks on.
-            x = root[k_on, 0] + ahead - float(rng.uniform(0.0, 0.04))
-            x = x[(x >= surf.x0 + 0.05) & (x <= surf.x1 - 0.05)]
+        for s in surfaces:
+            y, h = style[s]
+            x = root[k_on, 0] + np.arange(-0.3, 0.7, 0.02)
+            x = x[(x >= s.x0 + 0.05) & (x <= s.x1 - 0.05)]
             if len(x) == 0:
                 continue
-            rel = np.stack(
-                [x[:, None] - root[idx, 0], np.broadcast_to(y - root[idx, 1], (len(x), len(idx)))],
-                axis=-1,
-            )
-            rel = np.concatenate([rel, np.full((*rel.shape[:2], 1), surf.z - h)], axis=-1)
-            ok = body.reachable(i, rel.reshape(-1, 3)).reshape(rel.shape[:2])
-            run = np.where(ok.all(axis=1), len(idx), np.argmin(ok, axis=1))
-            j = int(np.argmax(run))
-            if run[j] > 0 and (best is None or run[j] > best[2]):
-                best = (np.array([x[j], y, surf.z]), h, int(run[j]))
-        if best is None:
-            free_from += 0.1
+            rel = np.empty((len(x), len(idx), 3))
+            rel[..., 0] = x[:, None] - root[idx, 0]
+            rel[..., 1] = y - root[idx, 1]
+            rel[..., 2] = s.z - min(h, float(root[idx, 2].min()))
+            ok = body.reachable(i, rel.reshape(-1, 3)).reshape(len(x), len(idx)).all(axis=1)
+            if not ok.any():
+                continue
+            good = x[ok]
+            # The middle of the span that stays within reach (nudged by the style bias).
+            xc = float(np.clip(0.5 * (good.min() + good.max()) + bias, good.min(), good.max()))
+            xc = float(good[np.argmin(np.abs(good - xc))])
+            if best is None or len(good) > best[2]:
+                best = (np.array([xc, y, s.z]), h, len(good))
+        if best is None or rng.uniform() > p_use:
             continue
-        target, h, run = best
-        # Let go while still within reach (a few frames' margin), with a foot event when one
-        # came shortly before.
-        last = int(idx[0] + run - 2)
-        recent = offs[(offs <= last) & (offs >= last - int(0.2 / dt))]
-        k_off = int(recent[-1]) if len(recent) else last
-        if k_off - k_on < int(0.3 / dt):
-            free_from += 0.1
-            continue
-        ep = {"i": i, "on": int(k_on), "off": k_off, "target": target, "h": h}
-        ep["reach"] = reach
-        ep["back"] = float(rng.uniform(0.12, 0.25))
-        out.append(ep)
-        free_from = times[ep["off"]] + ep["back"]
+        out.append({"i": i, "on": int(k_on), "off": k_off, "target": best[0], "h": best[1]})
     return out
 
 
-def _write_hand(ep, times, rest, ee, contact) -> None:
-    """Reach, hold and release of one episode (writes ``ee`` and ``contact`` in place).
+def _write_hand(eps, times, rest, ee, contact) -> None:
+    """Reach, hold, move on and release of one hand's grasps (writes ``ee``, ``contact``).
 
-    The approach runs at constant speed with a small lift, so touch-down is not at rest.
+    Between two grasps close in time the hand moves straight from one spot to the next
+    (constant speed, a small lift); before the first and after the last of a series it
+    reaches from and returns to its resting place. Touch-down is not at rest.
     """
-    hand = LH if ep["i"] == 0 else RH
-    t_on, t_off, target = times[ep["on"]], times[ep["off"]], ep["target"]
-    s_in = np.clip((times - (t_on - ep["reach"])) / ep["reach"], 0.0, 1.0)
-    s_out = np.clip((times - t_off) / ep["back"], 0.0, 1.0)
-    app = (times > t_on - ep["reach"]) & (times < t_on)
-    ret = (times > t_off) & (times < t_off + ep["back"])
-    for mask, s, a, b in ((app, s_in, rest, target), (ret, s_out, target, rest)):
-        a_m = a[mask] if a.ndim == 2 else a
-        b_m = b[mask] if b.ndim == 2 else b
-        path = (1.0 - s[mask, None]) * a_m + s[mask, None] * b_m
-        path[:, 2] += 0.05 * np.sin(np.pi * s[mask])
+    if not eps:
+        return
+    hand = LH if eps[0]["i"] == 0 else RH
+    dt = times[1] - times[0]
+    eps = sorted(eps, key=lambda e: e["on"])
+
+    def move(k_a, k_b, a, b):
+        # Frames strictly between k_a and k_b; a, b: (3,) or per-frame (T, 3) endpoints.
+        mask = np.zeros(len(times), dtype=bool)
+        mask[k_a + 1 : k_b] = True
+        if not mask.any():
+            return
+        s = (times[mask] - times[k_a]) / (times[k_b] - times[k_a])
+        a_m = a[mask] if np.ndim(a) == 2 else a
+        b_m = b[mask] if np.ndim(b) == 2 else b
+        path = (1.0 - s[:, None]) * a_m + s[:, None] * b_m
+        path[:, 2] += 0.05 * np.sin(np.pi * s)
         ee[mask, hand] = path
-    held = np.arange(ep["on"], ep["off"] + 1)
-    ee[held, hand] = target
-    contact[held, hand] = True
+
+    reach = int(round(0.2 / dt))
+    for j, ep in enumerate(eps):
+        held = np.arange(ep["on"], ep["off"] + 1)
+        ee[held, hand] = ep["target"]
+        contact[held, hand] = True
+        prev = eps[j - 1] if j else None
+        if prev is not None and times[ep["on"]] - times[prev["off"]] <= 1.0:
+            move(prev["off"], ep["on"], prev["target"], ep["target"])
+        else:
+            if prev is not None:
+                move(prev["off"], prev["off"] + reach, prev["target"], rest)
+            move(max(ep["on"] - reach, 0), ep["on"], rest, ep["target"])
+    last = eps[-1]
+    move(last["off"], min(last["off"] + reach, len(times) - 1), last["target"], rest)

@@ -4,7 +4,7 @@ Every supporting surface is a horizontal rectangle ``[x0, x1] x [y0, y1]`` at
 height ``z`` in the world frame of a demonstration (path along +x from the
 origin, floor at z = 0). The floor is implicit and unbounded. Tables are deep
 rectangles whose near edge lies 0.3-0.5 m to the side of the path at heights
-0.65-1.0 m; rails are 5 cm wide bars at 0.8-1.0 m. Distances to surfaces feed
+0.65-0.95 m (typical tables); rails are 5 cm wide bars at 0.8-0.95 m. Distances to surfaces feed
 the contact segmentation.
 """
 
@@ -63,12 +63,12 @@ class Hallway:
 def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hallway:
     """A hallway 3-6 m long with long runs of tables or rails on one or both sides.
 
-    Almost every hallway has support: both sides with probability 0.6, one side
-    (left or right alike) with 0.37, none with 0.03. A side holds one or two runs.
+    Most hallways have support: both sides with probability 0.45, one side (left or
+    right alike) with 0.4, none with 0.15 (plain walks). A side holds one or two runs.
     """
     length = float(rng.uniform(3.0, 6.0)) if length is None else float(length)
     u = float(rng.uniform())
-    sides = (1, -1) if u < 0.6 else (1,) if u < 0.785 else (-1,) if u < 0.97 else ()
+    sides = (1, -1) if u < 0.45 else (1,) if u < 0.65 else (-1,) if u < 0.85 else ()
     surfaces: list[Surface] = []
     for side in sides:
         n = int(rng.choice([1, 2], p=[0.7, 0.3]))
@@ -85,10 +85,10 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
                 break
             edge = float(rng.uniform(0.3, 0.5))
             if kind == "table":
-                z = float(rng.uniform(0.65, 1.0))
+                z = float(rng.uniform(0.65, 0.95))
                 depth = float(rng.uniform(0.5, 0.9))
             else:
-                z = float(rng.uniform(0.8, 1.0))
+                z = float(rng.uniform(0.8, 0.95))
                 depth = RAIL_WIDTH
             y_near, y_far = side * edge, side * (edge + depth)
             surfaces.append(Surface(kind, x0, x1, min(y_near, y_far), max(y_near, y_far), z))
