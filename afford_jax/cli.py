@@ -13,6 +13,7 @@ import sys
 
 # verb -> (module, one-line help). Modules are imported only when their verb runs.
 VERBS: dict[str, tuple[str, str]] = {
+    "plan": ("afford_jax.planner._cli", "plan a pose sequence for a scenario or any point cloud"),
     "bench": ("afford_jax.bench", "throughput benchmarks, side by side with baselines"),
     "poses": ("afford_jax.posemodel._cli", "regenerate the pose vocabulary, demonstration corpus and models shipped in posemodel/data"),
     "train": ("afford_jax.ngram._cli", "train an n-gram pose-transition model (ARPA)"),

@@ -166,3 +166,19 @@ def test_unknown_token_is_an_error(corpus):
         model.logprob(["p0"], "nope")
     with pytest.raises(ValueError, match="'ghost'"):
         model.logprob(["ghost", "p0"], "p1")
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_vocabulary_beyond_the_corpus(corpus, variant):
+    # SRILM -vocab: listed tokens the corpus lacks still get probability, and every context sums to 1.
+    extra = ["unseen_a", "unseen_b"]
+    model = train_ngram(corpus, 3, variant, vocab=extra)
+    assert set(extra) <= set(model.vocab)
+    words = [w for w in model.vocab if w != BOS]
+    for ctx in [(), (BOS,), *[tuple(c) for c in model.bow[1]][:20]]:
+        total = sum(10.0 ** model.logprob(ctx, w) for w in words)
+        assert total == pytest.approx(1.0, abs=1e-9), ctx  # float64 round-off only
+    seen = {w for s in corpus for w in s} | {EOS}
+    n, t = sum(len(s) for s in corpus) + len(corpus), len(seen)
+    # Witten-Bell unigram: an unseen word gets T / |W| of the escape mass T / (N + T).
+    assert 10.0 ** model.logprob([], "unseen_a") == pytest.approx(t / len(words) / (n + t), rel=1e-9)

@@ -24,6 +24,7 @@ SUITES: dict[str, str] = {
     "ngram": "afford_jax.bench._ngram",
     "affordance": "afford_jax.bench._affordance",
     "kinematics": "afford_jax.bench._kinematics",
+    "planner": "afford_jax.bench._planner",
 }
 
 

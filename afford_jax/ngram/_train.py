@@ -80,7 +80,7 @@ def _unigram_base(
 ) -> dict[str, float]:
     if unigram is None:
         total = sum(counts1[(w,)] for w in words)
-        n_types = len(words)  # every word of W was seen: T = |W|
+        n_types = sum(1 for w in words if counts1[(w,)] > 0)  # T: distinct words seen
         return {w: (counts1[(w,)] + n_types / len(words)) / (total + n_types) for w in words}
     missing = [w for w in words if w not in unigram]
     if missing:
@@ -97,19 +97,23 @@ def train_ngram(
     variant: str = "interpolated",
     *,
     unigram: Mapping[str, float] | None = None,
+    vocab: Sequence[str] | None = None,
 ) -> NgramModel:
     """Train a Witten-Bell n-gram model (SRILM semantics; see the module docstring).
 
     ``sentences``: token lists without ``<s>``/``</s>`` (implied). ``variant``:
     ``"interpolated"`` (SRILM ``-interpolate``) or ``"backoff"``. ``unigram``:
     optional base distribution over the predicted vocabulary replacing the
-    smoothed unigram (for cross-checks). Deterministic: no randomness, tables
+    smoothed unigram (for cross-checks). ``vocab``: extra tokens of the
+    vocabulary that the corpus may not contain (SRILM ``-vocab``); unseen ones
+    get their share of the unigram's Witten-Bell escape mass. Deterministic: no randomness, tables
     filled in sorted order.
     """
     if variant not in VARIANTS:
         raise ValueError(f"unknown Witten-Bell variant {variant!r}; available: {list(VARIANTS)}")
     counts = count_ngrams(sentences, order)
-    words = sorted(g[0] for g in counts[0] if g[0] != BOS)  # the predicted vocabulary W
+    seen = {g[0] for g in counts[0]}
+    words = sorted((seen | set(vocab or ())) - {BOS})  # the predicted vocabulary W
     logp: list[dict[tuple[str, ...], float]] = [{} for _ in range(order)]
     bow: list[dict[tuple[str, ...], float]] = [{} for _ in range(order)]
 

@@ -1,0 +1,37 @@
+"""Pose-sequence planning (Algorithms 1-3): host search, jitted expansion kernel, sequential reference."""
+
+from afford_jax.planner._api import (
+    DEFAULT_SCENARIO,
+    plan_cloud,
+    plan_in,
+    plan_scenario,
+    pose_model,
+    scenario_environment,
+)
+from afford_jax.planner._params import PlannerParams
+from afford_jax.planner._plan import SCHEMA, Plan, PlanPose, Task, load_plan
+from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
+from afford_jax.planner._reference import ReferencePlanner
+from afford_jax.planner._search import compile_count, plan_path
+
+__all__ = [
+    "DEFAULT_SCENARIO",
+    "SCHEMA",
+    "Environment",
+    "Plan",
+    "PlanPose",
+    "PlannerParams",
+    "PoseModel",
+    "ReferencePlanner",
+    "Task",
+    "compile_count",
+    "load_plan",
+    "load_pose_model",
+    "perceive",
+    "plan_cloud",
+    "plan_in",
+    "plan_path",
+    "plan_scenario",
+    "pose_model",
+    "scenario_environment",
+]

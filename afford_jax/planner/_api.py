@@ -1,0 +1,117 @@
+"""Planning from a scenario or from any point cloud: the functions users call."""
+
+from __future__ import annotations
+
+import functools
+import math
+from pathlib import Path
+
+import numpy as np
+
+from afford_jax.planner._params import PlannerParams
+from afford_jax.planner._plan import Plan, Task
+from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
+from afford_jax.planner._search import plan_path
+
+DEFAULT_SCENARIO = "scenario_1a"
+
+# A start is "inside an obstacle" when the scene has points in the robot's body column.
+_BODY_RADIUS = 0.2
+_BODY_Z = (0.25, 1.6)
+_BODY_MAX_POINTS = 20
+
+
+@functools.lru_cache(maxsize=4)
+def pose_model(robot: str = "armar4") -> PoseModel:
+    """The shipped pose model of ``robot`` (cached per process)."""
+    return load_pose_model(robot)
+
+
+@functools.lru_cache(maxsize=16)
+def scenario_environment(scenario: str, seed: int = 0, lam: float = 0.5) -> Environment:
+    """Capture a scenario (simulated sensor, ``seed``) and perceive it (cached per process)."""
+    from afford_jax.scene import capture, load_scenario
+
+    sc = load_scenario(scenario)
+    return perceive(capture(sc, seed=seed), name=sc.name, lam=lam, seed=seed)
+
+
+def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
+    d = env.points[:, :2] - start[None, :2]
+    h = env.points[:, 2] - env.floor_z
+    inside = (np.einsum("ij,ij->i", d, d) < _BODY_RADIUS**2) & (h > _BODY_Z[0]) & (h < _BODY_Z[1])
+    n = int(inside.sum())
+    if n > _BODY_MAX_POINTS:
+        return f"start ({start[0]:.2f}, {start[1]:.2f}) is inside an obstacle ({n} scene points in the robot's body column)"
+    return None
+
+
+def plan_in(
+    env: Environment,
+    start_xy,
+    heading: float,
+    distance: float,
+    params: PlannerParams | None = None,
+    model: PoseModel | None = None,
+) -> Plan:
+    """Plan in a perceived scene; ``heading`` in radians. Bad starts give ``found=False`` with the reason."""
+    params = params or PlannerParams()
+    model = model or pose_model()
+    start_xy = np.asarray(start_xy, dtype=float).reshape(-1)
+    if start_xy.shape != (2,) or not np.all(np.isfinite(start_xy)):
+        raise ValueError(f"start must be two finite numbers X Y, got {start_xy.tolist()}")
+    if not math.isfinite(heading):
+        raise ValueError(f"heading must be finite, got {heading}")
+    task = Task(
+        start=np.array([start_xy[0], start_xy[1], env.floor_z]),
+        heading=float(heading),
+        distance=float(distance),
+    )
+    if not (math.isfinite(task.distance) and task.distance > 0):
+        raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
+    reason = _obstacle_reason(env, task.start)
+    if reason is not None:
+        return Plan(
+            task=task,
+            env_name=env.name,
+            model=model,
+            params=params,
+            found=False,
+            reason=reason,
+            stats=dict(env.stats),
+        )
+    return plan_path(env, model, task, params)
+
+
+def plan_scenario(
+    scenario: str = DEFAULT_SCENARIO,
+    distance: float | None = None,
+    params: PlannerParams | None = None,
+    seed: int = 0,
+) -> Plan:
+    """Plan a paper scenario (name or YAML path) at ``distance`` (default: its first distance)."""
+    from afford_jax.scene import load_scenario
+
+    params = params or PlannerParams()
+    sc = load_scenario(scenario)
+    env = scenario_environment(str(scenario), seed, params.lam)
+    d = float(sc.distances[0] if distance is None else distance)
+    return plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
+
+
+def plan_cloud(
+    cloud: str | Path | np.ndarray,
+    start_xy,
+    distance: float,
+    heading_deg: float = 0.0,
+    params: PlannerParams | None = None,
+    seed: int = 0,
+) -> Plan:
+    """Plan in any registered point cloud (file or (N, 3) array); only gravity along -z is assumed."""
+    from afford_jax.scene import load_cloud
+
+    params = params or PlannerParams()
+    points = load_cloud(cloud) if isinstance(cloud, (str, Path)) else np.asarray(cloud, float)
+    name = str(cloud) if isinstance(cloud, (str, Path)) else "cloud"
+    env = perceive(points, name=name, lam=params.lam, seed=seed)
+    return plan_in(env, start_xy, math.radians(heading_deg), distance, params)

@@ -1,0 +1,88 @@
+"""``afford-jax plan``: plan a scenario, or any point cloud, and write the plan JSON."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from afford_jax.planner._api import DEFAULT_SCENARIO, plan_cloud, plan_scenario
+from afford_jax.planner._params import PlannerParams
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "scenario", nargs="?", help=f"scenario name or YAML (default {DEFAULT_SCENARIO})"
+    )
+    p.add_argument(
+        "--distance", type=float, help="goal distance in metres (default: the scenario's first)"
+    )
+    p.add_argument(
+        "--cloud", help="plan in this point cloud (.ply .pcd .xyz .npy) instead of a scenario"
+    )
+    p.add_argument(
+        "--start", type=float, nargs=2, metavar=("X", "Y"), help="start on the floor (with --cloud)"
+    )
+    p.add_argument(
+        "--heading", type=float, default=0.0, help="path heading in degrees (with --cloud)"
+    )
+    p.add_argument("--out", help="write the plan JSON here")
+    p.add_argument("--seed", type=int, default=0, help="seed of the simulated capture and RANSAC")
+    d = PlannerParams()
+    p.add_argument(
+        "--frontier", type=int, default=d.frontier, help="paths per kernel call (1 = exact mode)"
+    )
+    p.add_argument("--prune-thresh", type=float, default=d.prune_thresh)
+    p.add_argument("--prune-period", type=int, default=d.prune_period)
+    p.add_argument("--max-cand-dist", type=float, default=d.max_cand_dist)
+    p.add_argument("--lambda", dest="lam", type=float, default=d.lam)
+    p.add_argument("--max-iterations", type=int, default=d.max_iterations)
+    p.add_argument("--max-time", type=float, default=d.max_time_s, help="wall-time cap in seconds")
+
+
+def main(args: argparse.Namespace) -> int:
+    params = PlannerParams(
+        frontier=args.frontier,
+        prune_thresh=args.prune_thresh,
+        prune_period=args.prune_period,
+        max_cand_dist=args.max_cand_dist,
+        lam=args.lam,
+        max_iterations=args.max_iterations,
+        max_time_s=args.max_time,
+    )
+    if args.cloud:
+        if args.scenario:
+            raise ValueError("give either a scenario or --cloud, not both")
+        if args.start is None or args.distance is None:
+            raise ValueError("--cloud needs --start X Y and --distance D")
+        plan = plan_cloud(
+            args.cloud,
+            args.start,
+            args.distance,
+            heading_deg=args.heading,
+            params=params,
+            seed=args.seed,
+        )
+    else:
+        plan = plan_scenario(
+            args.scenario or DEFAULT_SCENARIO, args.distance, params=params, seed=args.seed
+        )
+    s = plan.stats
+    print(
+        f"scene {plan.env_name}: distance {plan.task.distance:g} m, heading {math.degrees(plan.task.heading):g} deg"
+    )
+    if plan.found:
+        print(f"plan found: {len(plan.poses)} poses, log10 P = {plan.log10_prob:.3f}")
+        print("  " + " ".join(plan.names))
+        hands = sum(1 for p in plan.poses for ee in p.contacts if ee in ("LH", "RH"))
+        print(f"  hand contacts: {hands}")
+    else:
+        print(f"no plan: {plan.reason}")
+    print(
+        f"iterations {s.get('iterations')}, validations {s.get('validations')}, "
+        f"expansion {s.get('expansion_ms_mean', 0):.2f} ms, planning {s.get('planning_s', 0):.2f} s "
+        f"(compile {s.get('compile_s', 0):.1f} s)"
+    )
+    if args.out:
+        plan.save(args.out)
+        print(f"wrote {args.out}")
+    return 0 if plan.found else 1

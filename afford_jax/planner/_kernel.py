@@ -1,0 +1,319 @@
+"""Algorithms 2 and 3 as one jitted kernel per expansion frontier.
+
+Leading batch axes are explicit: ``K`` paths in the frontier, ``S`` successor
+slots per path (the observed successors of the path's last pose, padded with
+-1), the four end effectors ``EE_NAMES`` and ``M`` support candidates per
+contact end effector. Everything a sweep varies (``max_cand_dist``,
+``ik_tol``, ``ik_damping``, the contact-duration limits) is traced; ``M`` and
+the IK budget are static.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import jax
+import jax.numpy as jnp
+import jax_dataclasses as jdc
+
+from afford_jax.affordance import GridIndex, radius_query
+from afford_jax.ngram import NgramTables, score_next
+from afford_jax.robot import RobotArrays, contact_points, solve_ik
+
+_HANDS = 2  # end effectors 0, 1 are hands (LH, RH); 2, 3 feet (LF, RF)
+
+
+@jdc.pytree_dataclass
+class KernelData:
+    """Everything static for a scene and a pose model, as arrays."""
+
+    robot: RobotArrays
+    """Kinematic arrays of the robot."""
+    q: jax.Array
+    """Joint vector of each configuration pose. Shape: (P, n_q)."""
+    support: jax.Array
+    """Contact end effectors of each configuration pose (EE_NAMES order). Shape: (P, 4)."""
+    root_height: jax.Array
+    """Root link height above the floor for each configuration pose. Shape: (P,)."""
+    successors: jax.Array
+    """Successor poses considered after each pose, -1 padded; row P (``<s>``) holds the start pose. Shape: (P + 1, S)."""
+    translation: jax.Array
+    """Displacement along the path of each transition prev -> next, metres; row P is zero. Shape: (P + 1, P)."""
+    tables: NgramTables
+    """n-gram tables whose token ids 0..P-1 are the configuration poses."""
+    hand_index: GridIndex
+    """Support index for hands."""
+    foot_index: GridIndex
+    """Support index for feet."""
+    start: jax.Array
+    """Floor point below the root at distance 0. Shape: (3,)."""
+    direction: jax.Array
+    """Unit path direction. Shape: (3,)."""
+    root_quat: jax.Array
+    """Root orientation (w, x, y, z) facing along the path. Shape: (4,)."""
+    max_run: jax.Array
+    """Longest run of consecutive poses keeping a hand contact, for LH and RH. Shape: (2,)."""
+
+
+@jdc.pytree_dataclass
+class Validation:
+    """Result of validating a batch of placed configuration poses (Algorithm 3)."""
+
+    valid: jax.Array
+    """Every contact end effector found a reachable support. Shape: (B,)."""
+    q: jax.Array
+    """Joint vector refined by IK. Shape: (B, n_q)."""
+    contact: jax.Array
+    """Support point used by each end effector (NaN where not in contact). Shape: (B, 4, 3)."""
+    belief: jax.Array
+    """E(Theta_Support) of the used support point (0 where not in contact). Shape: (B, 4)."""
+    root: jax.Array
+    """Root pose (x, y, z, qw, qx, qy, qz). Shape: (B, 7)."""
+
+
+@jdc.pytree_dataclass
+class Expansion:
+    """Successors of a frontier of K paths, S slots each."""
+
+    pose: jax.Array
+    """Successor pose id (-1 in empty slots). Shape: (K, S)."""
+    checked: jax.Array
+    """Slot reached VALIDATEPOSE (counted as a validation). Shape: (K, S)."""
+    valid: jax.Array
+    """Successor is valid (contact-duration rule and VALIDATEPOSE pass). Shape: (K, S)."""
+    step_logp: jax.Array
+    """log10 P(pose | path history). Shape: (K, S)."""
+    distance: jax.Array
+    """Travelled distance after the successor. Shape: (K, S)."""
+    hand_run: jax.Array
+    """Consecutive poses with LH / RH contact after the successor. Shape: (K, S, 2)."""
+    validation: Validation
+    """Refined joints, contacts and beliefs, with batch shape (K * S,)."""
+
+
+def _quat_rotate(quat: jax.Array, v: jax.Array) -> jax.Array:
+    w, xyz = quat[0], quat[1:]
+    t = 2.0 * jnp.cross(xyz, v)
+    return v + w * t + jnp.cross(xyz, t)
+
+
+def _map_compact(mask: jax.Array, capacity: int, fn, init):
+    """Apply ``fn`` to the set lanes of ``mask (N,)``, ``capacity`` lanes per call.
+
+    Lanes that are not set keep ``init`` (a pytree of (N, ...) arrays). ``fn(lanes,
+    valid)`` gets (C,) lane indices (padding repeats a real lane, ``valid`` False)
+    and returns a pytree of (C, ...) results. The loop runs until every set lane
+    is done, so the result never depends on the capacity; the capacity only sets
+    the work per pass (most calls need one).
+    """
+    n = mask.shape[0]
+
+    def body(state):
+        pending, out = state
+        idx = jnp.nonzero(pending, size=capacity, fill_value=n)[0]  # n: out of range, dropped below
+        res = fn(jnp.minimum(idx, n - 1), idx < n)
+        out = jax.tree.map(lambda o, r: o.at[idx].set(r, mode="drop"), out, res)
+        return pending.at[idx].set(False, mode="drop"), out
+
+    return jax.lax.while_loop(lambda st: jnp.any(st[0]), body, (mask, init))[1]
+
+
+def _bucket(n: int, lo: int = 16) -> int:
+    return max(lo, 1 << max(0, (n - 1).bit_length()))
+
+
+def _ranked_candidates(
+    index: GridIndex, queries: jax.Array, ask: jax.Array, radius: jax.Array, m: int
+):
+    """Radius search of the ``ask``-ed queries and the ranking of Algorithm 3, lines 13-18.
+
+    score = E + (1 - dist / maxCandDist); invalid slots score -inf. Sorted by
+    score, ties keeping the search's order (by distance, then point index).
+    Returns positions (Q, m, 3), beliefs (Q, m), validity (Q, m).
+    """
+    q = queries.shape[0]
+
+    def search(lanes, valid):
+        res = radius_query(index, queries[lanes], radius, max_candidates=m)
+        return res.idx, res.dist, res.expectation, res.mask & valid[:, None]
+
+    init = (
+        jnp.full((q, m), -1, jnp.int32),
+        jnp.full((q, m), jnp.inf, jnp.float32),
+        jnp.zeros((q, m), jnp.float32),
+        jnp.zeros((q, m), bool),
+    )
+    idx, dist, e, ok = _map_compact(ask, _bucket(q // 2), search, init)
+    score = jnp.where(ok, e + (1.0 - dist / radius), -jnp.inf)
+    _, order = jax.lax.top_k(score, m)  # stable: equal scores keep the lower slot first
+    take = lambda a: jnp.take_along_axis(a, order, axis=1)  # noqa: E731
+    idx = take(idx)
+    pos = index.points[jnp.maximum(idx, 0)]
+    return pos, take(e), take(ok)
+
+
+def validate_poses(
+    data: KernelData,
+    pose: jax.Array,
+    distance: jax.Array,
+    max_cand_dist: jax.Array,
+    ik_tol: jax.Array,
+    ik_damping: jax.Array,
+    active: jax.Array,
+    *,
+    n_candidates: int,
+    ik_iters: int,
+) -> Validation:
+    """VALIDATEPOSE (Algorithm 3) for B poses placed at their travelled distances.
+
+    pose: (B,) configuration pose ids (valid ids); distance: (B,); active: (B,)
+    lanes to validate (others come back invalid at no IK cost).
+    """
+    b = pose.shape[0]
+    q0 = data.q[pose]  # (B, n_q)
+    support = data.support[pose] & active[:, None]  # (B, 4)
+    base = data.start[None, :] + distance[:, None] * data.direction[None, :]
+    root_pos = base.at[:, 2].add(data.root_height[pose])
+    root = jnp.concatenate([root_pos, jnp.broadcast_to(data.root_quat, (b, 4))], axis=1)
+
+    ee_pos = contact_points(data.robot, q0, root)  # (B, 4, 3): FK of the placed pose
+    radius = jnp.asarray(max_cand_dist, jnp.float32)
+    m = n_candidates
+    hp, he, hm = _ranked_candidates(
+        data.hand_index,
+        ee_pos[:, :_HANDS].reshape(-1, 3),
+        support[:, :_HANDS].reshape(-1),
+        radius,
+        m,
+    )
+    fp, fe, fm = _ranked_candidates(
+        data.foot_index,
+        ee_pos[:, _HANDS:].reshape(-1, 3),
+        support[:, _HANDS:].reshape(-1),
+        radius,
+        m,
+    )
+    cand_pos = jnp.concatenate([hp.reshape(b, 2, m, 3), fp.reshape(b, 2, m, 3)], axis=1).reshape(
+        b * 4, m, 3
+    )
+    cand_e = jnp.concatenate([he.reshape(b, 2, m), fe.reshape(b, 2, m)], axis=1).reshape(b * 4, m)
+    cand_ok = jnp.concatenate([hm.reshape(b, 2, m), fm.reshape(b, 2, m)], axis=1).reshape(b * 4, m)
+
+    # IK of the sorted loop (Algorithm 3, lines 21-28) in two passes over compacted lanes:
+    # every contact tries its best-ranked candidate; contacts whose best failed try the
+    # others. The answer is the best-ranked candidate whose IK converges, as in the loop.
+    lanes_ee = jnp.tile(jnp.arange(4, dtype=jnp.int32), b)
+    need = support.reshape(-1) & cand_ok[:, 0]
+    n_q = q0.shape[1]
+
+    def ik(lane, rank, valid):
+        pose_lane = lane // 4
+        res = solve_ik(
+            data.robot,
+            q0[pose_lane],
+            lanes_ee[lane],
+            cand_pos[lane, rank],
+            root[pose_lane],
+            ik_tol,
+            ik_damping,
+            max_iters=ik_iters,
+        )
+        return res.converged & valid, res.q
+
+    conv0, q_0 = _map_compact(
+        need,
+        _bucket(b * 4 // 2, 32),
+        lambda ln, ok: ik(ln, jnp.zeros_like(ln), ok),
+        (jnp.zeros(b * 4, bool), jnp.zeros((b * 4, n_q), q0.dtype)),
+    )
+    rest = ((need & ~conv0)[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
+    convr, q_r = (
+        _map_compact(
+            rest,
+            _bucket(b * 4 // 2, 32),
+            lambda ln, ok: ik(ln // (m - 1), 1 + ln % (m - 1), ok),
+            (jnp.zeros(rest.shape[0], bool), jnp.zeros((rest.shape[0], n_q), q0.dtype)),
+        )
+        if m > 1
+        else (jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_q), q0.dtype))
+    )
+    hit = jnp.concatenate([conv0[:, None], convr.reshape(b * 4, m - 1)], axis=1)  # (B*4, M) by rank
+    first = jnp.argmax(hit, axis=1)  # the best-ranked converged candidate (0 when none)
+    found = jnp.any(hit, axis=1)
+    q_ranked = jnp.concatenate([q_0[:, None], q_r.reshape(b * 4, m - 1, n_q)], axis=1)
+    q_sel = jnp.take_along_axis(q_ranked, first[:, None, None], axis=1)[:, 0]
+    c_sel = jnp.where(
+        found[:, None], jnp.take_along_axis(cand_pos, first[:, None, None], axis=1)[:, 0], jnp.nan
+    )
+    e_sel = jnp.where(found, jnp.take_along_axis(cand_e, first[:, None], axis=1)[:, 0], 0.0)
+    q_l = jnp.repeat(q0, 4, axis=0)
+
+    found = found.reshape(b, 4)
+    # Chains of different end effectors are disjoint: add up each lane's change.
+    dq = (q_sel - q_l).reshape(b, 4, -1)
+    q_ref = q0 + jnp.sum(jnp.where(found[..., None], dq, 0.0), axis=1)
+    valid = active & jnp.all(~support | found, axis=1)
+    return Validation(
+        valid=valid,
+        q=q_ref,
+        contact=c_sel.reshape(b, 4, 3),
+        belief=e_sel.reshape(b, 4),
+        root=root,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("n_candidates", "ik_iters"))
+def expand_kernel(
+    data: KernelData,
+    history: jax.Array,
+    last: jax.Array,
+    distance: jax.Array,
+    hand_run: jax.Array,
+    path_ok: jax.Array,
+    max_cand_dist: jax.Array,
+    ik_tol: jax.Array,
+    ik_damping: jax.Array,
+    *,
+    n_candidates: int,
+    ik_iters: int,
+) -> Expansion:
+    """EXPANDPATH (Algorithm 2) for a frontier of K paths.
+
+    history: (K, n-1) n-gram token ids, oldest first (-1 = none); last: (K,)
+    last pose id (P, the id of ``<s>``, expands an empty path into the start pose); distance: (K,); hand_run: (K, 2); path_ok: (K,) real paths
+    (padding lanes False).
+    """
+    k = last.shape[0]
+    succ = data.successors[last]  # (K, S)
+    s = succ.shape[1]
+    slot = (succ >= 0) & path_ok[:, None]
+    pose = jnp.maximum(succ, 0)
+
+    # MAXCONTACTDUREXCEEDED: a hand may keep its contact for at most max_run poses.
+    hands = data.support[pose][..., :_HANDS]  # (K, S, 2)
+    run = jnp.where(hands, hand_run[:, None, :] + 1, 0)
+    duration_ok = jnp.all(run <= data.max_run[None, None, :], axis=-1)
+    checked = slot & duration_ok
+
+    new_distance = distance[:, None] + data.translation[last[:, None], pose]
+    val = validate_poses(
+        data,
+        pose.reshape(-1),
+        new_distance.reshape(-1),
+        max_cand_dist,
+        ik_tol,
+        ik_damping,
+        checked.reshape(-1),
+        n_candidates=n_candidates,
+        ik_iters=ik_iters,
+    )
+    logp = jnp.take_along_axis(score_next(data.tables, history), pose, axis=1)  # (K, S)
+    return Expansion(
+        pose=jnp.where(slot, succ, -1),
+        checked=checked,
+        valid=checked & val.valid.reshape(k, s),
+        step_logp=logp,
+        distance=new_distance,
+        hand_run=run,
+        validation=val,
+    )

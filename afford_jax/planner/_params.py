@@ -1,0 +1,75 @@
+"""Planner parameters: what a sweep varies (traced) and what shapes kernels (static)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class PlannerParams:
+    """Parameters of Algorithms 1-3.
+
+    Traced in the expansion kernel (a sweep over them does not recompile):
+    ``max_cand_dist``, ``ik_tol``, ``ik_damping``.
+    Host-side only: ``prune_thresh``, ``prune_period``, caps. Static (shape the
+    kernel): ``frontier``, ``max_candidates``, ``ik_iters``.
+    """
+
+    prune_thresh: float = 0.3
+    """Paths whose travelled distance lags the best path's by more than this are dropped, metres."""
+    prune_period: int = 10
+    """Prune every this many iterations (Algorithm 1, line 7)."""
+    max_cand_dist: float = 0.25
+    """Radius of the support-affordance search around each contact end effector, metres."""
+    lam: float = 0.5
+    """Threshold on E(Theta_Support) for a sample to enter the support point cloud (Eq. 6)."""
+    max_candidates: int = 8
+    """Support candidates ranked and tried by IK per contact end effector (static)."""
+    frontier: int = 1
+    """Paths expanded per kernel call: 1 is exact mode (Algorithm 1 as written), > 1 a beam."""
+    ik_tol: float = 1e-3
+    """IK success: contact point within this distance of the support point, metres."""
+    ik_damping: float = 0.02
+    """Damping of the damped-least-squares IK step."""
+    ik_iters: int = 24
+    """IK iteration budget per candidate (static)."""
+    successors: str = "observed"
+    """Successor poses of a path: "observed" (bigrams seen in training) or "all" poses."""
+    max_iterations: int = 20_000
+    """Cap on Algorithm 1 iterations; the search ends with found=false past it."""
+    max_heap: int = 200_000
+    """Cap on the number of active paths."""
+    max_time_s: float = 120.0
+    """Wall-time cap of one search, seconds."""
+
+    def __post_init__(self) -> None:
+        checks = {
+            "prune_thresh": self.prune_thresh >= 0 and math.isfinite(self.prune_thresh),
+            "prune_period": isinstance(self.prune_period, int) and self.prune_period >= 1,
+            "max_cand_dist": self.max_cand_dist > 0 and math.isfinite(self.max_cand_dist),
+            "lam": 0.0 <= self.lam < 1.0,
+            "max_candidates": isinstance(self.max_candidates, int) and self.max_candidates >= 1,
+            "frontier": isinstance(self.frontier, int) and self.frontier >= 1,
+            "ik_tol": self.ik_tol > 0,
+            "ik_damping": self.ik_damping > 0,
+            "ik_iters": isinstance(self.ik_iters, int) and self.ik_iters >= 1,
+            "successors": self.successors in ("observed", "all"),
+            "max_iterations": self.max_iterations >= 1,
+            "max_heap": self.max_heap >= 1,
+            "max_time_s": self.max_time_s > 0,
+        }
+        bad = [name for name, ok in checks.items() if not ok]
+        if bad:
+            values = ", ".join(f"{n}={getattr(self, n)!r}" for n in bad)
+            raise ValueError(f"invalid planner parameter(s): {values}")
+
+    def replace(self, **changes) -> PlannerParams:
+        unknown = set(changes) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise ValueError(f"unknown planner parameter(s) {sorted(unknown)}")
+        return dataclasses.replace(self, **changes)
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

@@ -1,0 +1,126 @@
+"""The task, the plan and its JSON form (schema ``afford_jax.plan/1``)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SCHEMA = "afford_jax.plan/1"
+
+
+@dataclass(frozen=True)
+class Task:
+    """Walk ``distance`` metres from ``start`` (a floor point) along ``heading`` (radians)."""
+
+    start: np.ndarray
+    """Floor point below the root at the start, world frame. Shape: (3,)."""
+    heading: float
+    """Path direction, radians from +x about +z."""
+    distance: float
+    """Goal distance along the path, metres."""
+
+    @property
+    def direction(self) -> np.ndarray:
+        return np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
+
+
+@dataclass
+class PlanPose:
+    name: str
+    support: list[str]
+    distance: float
+    root: list[float]
+    joints: list[float]
+    contacts: dict[str, tuple[list[float], float]]
+    """End effector -> (support position, belief)."""
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "support": self.support,
+            "distance": self.distance,
+            "root": self.root,
+            "joints": self.joints,
+            "contacts": {
+                ee: {"position": pos, "belief": b} for ee, (pos, b) in self.contacts.items()
+            },
+        }
+
+
+@dataclass
+class Plan:
+    task: Task
+    env_name: str
+    model: Any = field(repr=False)
+    params: Any = field(repr=False)
+    found: bool = False
+    reason: str | None = None
+    log10_prob: float | None = None
+    poses: list[PlanPose] = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+
+    @property
+    def names(self) -> list[str]:
+        return [p.name for p in self.poses]
+
+    def to_json(self) -> dict[str, Any]:
+        robot = self.model.robot
+        return {
+            "schema": SCHEMA,
+            "robot": {
+                "name": robot.name,
+                "urdf": str(robot.urdf_path),
+                "root_link": robot.root_link,
+                "joint_names": list(robot.joint_names),
+                "end_effectors": {
+                    ee: {
+                        "link": robot.ee_link[ee],
+                        "offset": np.asarray(robot.ee_offset[ee], float).tolist(),
+                    }
+                    for ee in robot.ee_link
+                },
+            },
+            "scene": self.env_name,
+            "start": np.asarray(self.task.start, float).tolist(),
+            "direction": self.task.direction.tolist(),
+            "distance_m": float(self.task.distance),
+            "params": {**self.params.to_dict(), "ngram_order": int(self.model.tables.order)},
+            "found": bool(self.found),
+            "reason": self.reason,
+            "log10_prob": self.log10_prob,
+            "poses": [p.to_json() for p in self.poses],
+            "stats": {
+                k: (float(v) if isinstance(v, (float, np.floating)) else v)
+                for k, v in self.stats.items()
+            },
+        }
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(
+            json.dumps(self.to_json(), indent=1, allow_nan=False, default=_jsonable)
+        )
+
+
+def _jsonable(v):
+    if isinstance(v, (np.integer,)):
+        return int(v)
+    if isinstance(v, (np.floating,)):
+        return float(v)
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    raise TypeError(f"not JSON serialisable: {type(v)}")
+
+
+def load_plan(path: str | Path) -> dict[str, Any]:
+    """Read a plan JSON and check its schema."""
+    data = json.loads(Path(path).read_text())
+    if data.get("schema") != SCHEMA:
+        raise ValueError(
+            f"{path}: not an afford_jax plan (schema {data.get('schema')!r}, expected {SCHEMA!r})"
+        )
+    return data

@@ -1,0 +1,158 @@
+"""What a search needs, built once on the host: the perceived scene and the pose model."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from afford_jax.affordance import GridIndex, SupportCloud, build_index, support_affordances
+from afford_jax.ngram import NgramModel, NgramTables, read_arpa
+from afford_jax.posemodel import (
+    PoseVocabulary,
+    TranslationModel,
+    load_default_model,
+    load_translation_model,
+    load_vocabulary,
+)
+from afford_jax.robot import Robot
+from afford_jax.scene import Primitive, extract_primitives, find_floor
+
+START_POSE = "LFRF_1"
+
+
+@dataclass(frozen=True)
+class Environment:
+    """A perceived scene: cloud, primitives, support affordances and their indices."""
+
+    name: str
+    points: np.ndarray = field(repr=False)
+    """The registered scene cloud. Shape: (N, 3)."""
+    primitives: list[Primitive] = field(repr=False)
+    floor_z: float
+    """Height of the floor primitive (the start's height)."""
+    hand: SupportCloud = field(repr=False)
+    foot: SupportCloud = field(repr=False)
+    hand_index: GridIndex = field(repr=False)
+    foot_index: GridIndex = field(repr=False)
+    lam: float
+    """Threshold the support clouds were filtered with."""
+    stats: dict
+    """Table I columns of the scene: affordance_s, sampling_size, point_cloud_s, index_s, support_points."""
+
+
+def perceive(
+    points: np.ndarray,
+    *,
+    name: str = "cloud",
+    lam: float = 0.5,
+    cell_size: float = 0.25,
+    seed: int = 0,
+    primitives: list[Primitive] | None = None,
+) -> Environment:
+    """Primitives, support affordances for hands and feet, and their grid indices."""
+    points = np.asarray(points, dtype=np.float64)
+    t0 = time.perf_counter()
+    prims = extract_primitives(points, seed=seed) if primitives is None else primitives
+    extraction_s = time.perf_counter() - t0
+    floor = find_floor(prims)  # raises ValueError when the cloud has no floor
+    hand = support_affordances(prims, effector="hand", lam=lam)
+    foot = support_affordances(prims, effector="foot", lam=lam)
+    t0 = time.perf_counter()
+    hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size)
+    foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size)
+    index_s = time.perf_counter() - t0
+    stats = {
+        "primitive_s": extraction_s,
+        "primitives": len(prims),
+        "affordance_s": hand.stats["affordance_s"] + foot.stats["affordance_s"],
+        "sampling_size": int(hand.stats["sampling_size"] + foot.stats["sampling_size"]),
+        "point_cloud_s": hand.stats["point_cloud_s"] + foot.stats["point_cloud_s"],
+        "support_points": int(len(hand.points) + len(foot.points)),
+        "index_s": index_s,
+    }
+    return Environment(
+        name=name,
+        points=points,
+        primitives=prims,
+        floor_z=float(floor.centroid[2]),
+        hand=hand,
+        foot=foot,
+        hand_index=hand_index,
+        foot_index=foot_index,
+        lam=lam,
+        stats=stats,
+    )
+
+
+@dataclass(frozen=True)
+class PoseModel:
+    """Robot, configuration poses, n-gram model (as tables) and translation model."""
+
+    robot: Robot
+    vocab: PoseVocabulary
+    ngram: NgramModel
+    tables: NgramTables
+    translation: TranslationModel
+    successors_observed: np.ndarray
+    """Poses that followed each pose in training (bigram seen), -1 padded. Shape: (P, S)."""
+    start_id: int
+    """Id of LFRF_1, where every plan starts and ends."""
+
+    @property
+    def names(self) -> list[str]:
+        return [str(n) for n in self.vocab.names]
+
+    def successors(self, mode: str) -> np.ndarray:
+        if mode == "observed":
+            return self.successors_observed
+        p = len(self.vocab.names)
+        return np.tile(np.arange(p, dtype=np.int32), (p, 1))
+
+
+def _observed_successors(model: NgramModel, names: list[str]) -> np.ndarray:
+    ids = {n: i for i, n in enumerate(names)}
+    follow: list[list[int]] = [[] for _ in names]
+    for a, b in model.logp[1] if model.order >= 2 else {}:  # listed bigrams = seen in training
+        if a in ids and b in ids:
+            follow[ids[a]].append(ids[b])
+    if not any(follow):  # a unigram model lists no transitions: every pose may follow
+        return np.tile(np.arange(len(names), dtype=np.int32), (len(names), 1))
+    width = max(len(f) for f in follow)
+    width = 1 << (width - 1).bit_length()  # bucket to a power of two: a handful of shapes
+    out = np.full((len(names), width), -1, dtype=np.int32)
+    for i, f in enumerate(follow):
+        out[i, : len(f)] = sorted(f)
+    return out
+
+
+def load_pose_model(
+    robot: str | Robot = "armar4", model: str | Path | NgramModel | None = None
+) -> PoseModel:
+    """The shipped vocabulary and translation model of ``robot``, with the default or a given n-gram model.
+
+    A model whose vocabulary lacks some configuration pose raises ``ValueError`` naming them.
+    """
+    robot = robot if isinstance(robot, Robot) else Robot.load(robot)
+    vocab = load_vocabulary(robot.name)
+    if model is None:
+        ngram = load_default_model()
+    elif isinstance(model, NgramModel):
+        ngram = model
+    else:
+        ngram = read_arpa(model)
+    names = list(vocab.names)
+    if START_POSE not in names:
+        raise ValueError(f"pose vocabulary of {robot.name} has no {START_POSE}")
+    tables = ngram.to_tables(names)  # ValueError when the model does not know every pose
+    return PoseModel(
+        robot=robot,
+        vocab=vocab,
+        ngram=ngram,
+        tables=tables,
+        translation=load_translation_model(robot.name),
+        successors_observed=_observed_successors(ngram, names),
+        start_id=names.index(START_POSE),
+    )

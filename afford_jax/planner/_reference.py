@@ -1,0 +1,225 @@
+"""Sequential reference of Algorithms 1-3: one path, one pose, one candidate at a time.
+
+It shares only the models and data with the vectorized planner (robot, pose
+vocabulary, n-gram model, translation table, support clouds) and reads as the
+pseudocode does: a ``heapq`` of paths, a Python loop over successor poses,
+scipy's ``cKDTree.query_ball_point`` for the radius search, a Python
+``sorted`` of the scored candidates, the n-gram model's own ``logprob`` and
+the scalar IK (batch of one) per candidate. It is the oracle for the exact
+mode of :func:`afford_jax.planner.plan_path` and the baseline of its speed-up.
+
+Like the kernel, it considers the ``max_candidates`` nearest support points
+within ``maxCandDist`` (the kernel's static capacity), ranked by
+E + (1 - dist / maxCandDist).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from afford_jax.planner._params import PlannerParams
+from afford_jax.planner._plan import Plan, PlanPose, Task
+from afford_jax.planner._problem import Environment, PoseModel
+from afford_jax.planner._search import heap_key
+from afford_jax.robot import EE_NAMES
+
+
+class _Path:
+    __slots__ = ("poses", "distance", "logp", "run", "q", "contacts", "beliefs", "roots")
+
+    def __init__(self, poses, distance, logp, run, q, contacts, beliefs, roots):
+        self.poses, self.distance, self.logp, self.run = poses, distance, logp, run
+        self.q, self.contacts, self.beliefs, self.roots = q, contacts, beliefs, roots
+
+
+class ReferencePlanner:
+    """Algorithm 1 with EXPANDPATH (Algorithm 2) and VALIDATEPOSE (Algorithm 3), sequentially."""
+
+    def __init__(self, env: Environment, model: PoseModel, params: PlannerParams | None = None):
+        self.env, self.model, self.params = env, model, params or PlannerParams()
+        self.trees = {"hand": cKDTree(env.hand.points), "foot": cKDTree(env.foot.points)}
+        self.clouds = {"hand": env.hand, "foot": env.foot}
+        self.names = model.names
+        self.trans = np.asarray(model.translation.table, np.float32)
+        self.validations = 0
+
+    # -- Algorithm 3 -------------------------------------------------------------------------
+    def validate_pose(self, pose: int, distance: float, task: Task):
+        robot, vocab, p = self.model.robot, self.model.vocab, self.params
+        base = np.asarray(task.start, float) + distance * task.direction
+        root = robot.root_pose(
+            base + np.array([0.0, 0.0, float(vocab.root_height[pose])]), task.heading
+        )
+        q = np.asarray(vocab.q[pose], np.float32).copy()
+        ee_pos = robot.contact_points(q[None], root[None])[0]  # forward kinematics, (4, 3)
+        contacts, beliefs = {}, {}
+        for e, ee in enumerate(EE_NAMES):
+            if not vocab.support[pose, e]:
+                continue
+            kind = "hand" if e < 2 else "foot"
+            cloud, tree = self.clouds[kind], self.trees[kind]
+            near = tree.query_ball_point(ee_pos[e], p.max_cand_dist)
+            if not near:
+                return None  # no support affordance found
+            near = np.asarray(sorted(near))
+            d = np.linalg.norm(
+                cloud.points[near].astype(np.float32) - ee_pos[e].astype(np.float32), axis=1
+            )
+            keep = d <= np.float32(p.max_cand_dist)
+            near, d = near[keep], d[keep]
+            if near.size == 0:
+                return None
+            first = np.lexsort((near, d))[: p.max_candidates]  # the nearest, ties by index
+            scored = [
+                (
+                    float(cloud.expectation[near[i]]) + (1.0 - float(d[i]) / p.max_cand_dist),
+                    rank,
+                    near[i],
+                )
+                for rank, i in enumerate(first)
+            ]
+            scored.sort(key=lambda t: (-t[0], t[1]))
+            for _, _, idx in scored:
+                target = cloud.points[idx]
+                res = robot.ik(
+                    q[None],
+                    [ee],
+                    target[None],
+                    root[None],
+                    tol=p.ik_tol,
+                    damping=p.ik_damping,
+                    max_iters=p.ik_iters,
+                )
+                if bool(res.converged[0]):
+                    q = np.asarray(res.q[0], np.float32)
+                    contacts[ee] = np.asarray(target, float)
+                    beliefs[ee] = float(cloud.expectation[idx])
+                    break
+            else:
+                return None  # no joint angles found
+        return q, contacts, beliefs, root
+
+    # -- Algorithm 2 -------------------------------------------------------------------------
+    def expand_path(self, path: _Path, task: Task) -> list[_Path]:
+        vocab, model = self.model.vocab, self.model
+        out = []
+        last = path.poses[-1]
+        for cp in model.successors(self.params.successors)[last]:
+            if cp < 0:
+                continue
+            cp = int(cp)
+            run = tuple((path.run[h] + 1) if vocab.support[cp, h] else 0 for h in range(2))
+            if run[0] > vocab.max_contact_run["LH"] or run[1] > vocab.max_contact_run["RH"]:
+                continue  # MAXCONTACTDUREXCEEDED
+            self.validations += 1
+            distance = path.distance + float(self.trans[last, cp])
+            # The kernel places the root with float32 distances: do the same.
+            checked = self.validate_pose(cp, float(np.float32(distance)), task)
+            if checked is None:
+                continue
+            q, contacts, beliefs, root = checked
+            context = ["<s>"] + [self.names[i] for i in path.poses]
+            logp = path.logp + model.ngram.logprob(
+                context[-(model.tables.order - 1) :], self.names[cp]
+            )
+            out.append(
+                _Path(
+                    path.poses + [cp],
+                    distance,
+                    logp,
+                    run,
+                    path.q + [q],
+                    path.contacts + [contacts],
+                    path.beliefs + [beliefs],
+                    path.roots + [root],
+                )
+            )
+        return out
+
+    # -- Algorithm 1 -------------------------------------------------------------------------
+    def plan(self, task: Task) -> Plan:
+        p, model = self.params, self.model
+        if not (math.isfinite(task.distance) and task.distance > 0):
+            raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
+        t0 = time.perf_counter()
+        stats = dict(self.env.stats, iterations=0, validations=0)
+        self.validations = 0
+
+        def done(found, reason, path):
+            stats["planning_s"] = time.perf_counter() - t0
+            stats["validations"] = self.validations
+            return Plan(
+                task=task,
+                env_name=self.env.name,
+                model=model,
+                params=p,
+                found=found,
+                reason=reason,
+                log10_prob=path.logp if path else None,
+                poses=self._poses(path) if path else [],
+                stats=stats,
+            )
+
+        start = self.validate_pose(model.start_id, 0.0, task)
+        if start is None:
+            return done(False, "start pose LFRF_1 has no reachable support for both feet", None)
+        q, contacts, beliefs, root = start
+        lp0 = model.ngram.logprob(["<s>"], self.names[model.start_id])
+        seq = 0
+        heap = [
+            (
+                heap_key(lp0),
+                seq,
+                _Path([model.start_id], 0.0, lp0, (0, 0), [q], [contacts], [beliefs], [root]),
+            )
+        ]
+        i = 0
+        while True:
+            if not heap:
+                return done(False, "search space exhausted", None)
+            if i >= p.max_iterations:
+                return done(False, f"iteration cap reached ({p.max_iterations})", None)
+            i += 1
+            stats["iterations"] = i
+            _, _, best = heapq.heappop(heap)
+            if i % p.prune_period == 0:
+                prune_dist = min(best.distance, task.distance) - p.prune_thresh
+                heap = [e for e in heap if e[2].distance >= prune_dist]
+                heapq.heapify(heap)
+            if (
+                len(best.poses) > 1
+                and best.distance > task.distance
+                and best.poses[-1] == model.start_id
+            ):
+                return done(True, None, best)
+            for new in self.expand_path(best, task):
+                seq += 1
+                heapq.heappush(heap, (heap_key(new.logp), seq, new))
+
+    def _poses(self, path: _Path) -> list[PlanPose]:
+        out = []
+        dist = 0.0
+        for j, pose in enumerate(path.poses):
+            if j:
+                dist += float(self.trans[path.poses[j - 1], pose])
+            out.append(
+                PlanPose(
+                    name=self.names[pose],
+                    support=[
+                        ee for e, ee in enumerate(EE_NAMES) if self.model.vocab.support[pose, e]
+                    ],
+                    distance=dist,
+                    root=np.asarray(path.roots[j], float).tolist(),
+                    joints=np.asarray(path.q[j], float).tolist(),
+                    contacts={
+                        ee: (path.contacts[j][ee].tolist(), path.beliefs[j][ee])
+                        for ee in path.contacts[j]
+                    },
+                )
+            )
+        return out

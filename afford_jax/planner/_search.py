@@ -1,0 +1,337 @@
+"""Algorithm 1 on the host: a max-heap of paths scored by n-gram log-likelihood.
+
+The host owns the heap, pruning, caps and bookkeeping; every extraction of a
+frontier (one path in exact mode, the best K in frontier mode) is one call of
+the jitted expansion kernel. Scores are compared at 1e-5 log10 resolution and
+ties break by creation order, so the float32 kernel and the float64 reference
+rank paths identically.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from afford_jax.planner._kernel import KernelData, expand_kernel
+from afford_jax.planner._params import PlannerParams
+from afford_jax.planner._plan import Plan, PlanPose, Task
+from afford_jax.planner._problem import Environment, PoseModel
+from afford_jax.robot import EE_NAMES
+
+_SCORE_DECIMALS = 5
+
+# Compiled kernels by (name, static arguments, argument shapes): a run compiles a handful.
+_COMPILED: dict[tuple, object] = {}
+
+
+def compile_count() -> int:
+    """How many kernel executables this process has compiled (for recompilation tests)."""
+    return len(_COMPILED)
+
+
+def _signature(args) -> tuple:
+    leaves, tree = jax.tree.flatten(args)
+    return (
+        tree,
+        tuple(
+            (np.shape(x), np.asarray(x).dtype.str if not hasattr(x, "dtype") else str(x.dtype))
+            for x in leaves
+        ),
+    )
+
+
+def compiled(fn, name: str, statics: dict, *args):
+    """AOT-compile ``fn`` for these argument shapes once; returns (executable, compile seconds)."""
+    key = (name, tuple(sorted(statics.items())), _signature(args))
+    exe = _COMPILED.get(key)
+    if exe is not None:
+        return exe, 0.0
+    t0 = time.perf_counter()
+    exe = fn.lower(*args, **statics).compile()
+    _COMPILED[key] = exe
+    return exe, time.perf_counter() - t0
+
+
+def heap_key(logp: float) -> float:
+    return -round(logp, _SCORE_DECIMALS)
+
+
+def kernel_data(
+    env: Environment, model: PoseModel, task: Task, params: PlannerParams
+) -> KernelData:
+    """Arrays of the scene, the pose model and the task for the kernels."""
+    robot = model.robot
+    vocab = model.vocab
+    root7 = robot.root_pose(np.zeros(3), task.heading)
+    f32 = lambda a: jnp.asarray(np.asarray(a, dtype=np.float32))  # noqa: E731
+    succ = model.successors(params.successors)
+    p = len(vocab.names)
+    # Row P stands for <s>: the empty path's only successor is the start pose, at no displacement.
+    start_row = np.full((1, succ.shape[1]), -1, np.int32)
+    start_row[0, 0] = model.start_id
+    trans = np.concatenate(
+        [np.asarray(model.translation.table, np.float32), np.zeros((1, p), np.float32)]
+    )
+    return KernelData(
+        robot=robot.arrays,
+        q=f32(vocab.q),
+        support=jnp.asarray(np.asarray(vocab.support, dtype=bool)),
+        root_height=f32(vocab.root_height),
+        successors=jnp.asarray(np.concatenate([succ, start_row])),
+        translation=f32(trans),
+        tables=model.tables,
+        hand_index=env.hand_index,
+        foot_index=env.foot_index,
+        start=f32(task.start),
+        direction=f32(task.direction),
+        root_quat=f32(root7[3:]),
+        max_run=jnp.asarray(
+            np.array([vocab.max_contact_run["LH"], vocab.max_contact_run["RH"]], dtype=np.int32)
+        ),
+    )
+
+
+@dataclass
+class _Nodes:
+    """Search tree in flat lists; node 0 is the start path."""
+
+    parent: list[int]
+    pose: list[int]
+    distance: list[float]
+    logp: list[float]
+    run: list[tuple[int, int]]
+    history: list[tuple[int, ...]]
+    q: list[np.ndarray]
+    contact: list[np.ndarray]
+    belief: list[np.ndarray]
+    root: list[np.ndarray]
+
+    def add(self, parent, pose, distance, logp, run, history, q, contact, belief, root) -> int:
+        self.parent.append(parent)
+        self.pose.append(pose)
+        self.distance.append(distance)
+        self.logp.append(logp)
+        self.run.append(run)
+        self.history.append(history)
+        self.q.append(q)
+        self.contact.append(contact)
+        self.belief.append(belief)
+        self.root.append(root)
+        return len(self.pose) - 1
+
+
+def _validate_task(task: Task, params: PlannerParams) -> None:
+    if not (math.isfinite(task.distance) and task.distance > 0):
+        raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
+    if not np.all(np.isfinite(task.start)):
+        raise ValueError(f"start must be finite, got {task.start!r}")
+
+
+def plan_path(
+    env: Environment, model: PoseModel, task: Task, params: PlannerParams | None = None
+) -> Plan:
+    """Best-first search (Algorithm 1); exact mode for ``params.frontier == 1``, a beam otherwise."""
+    params = params or PlannerParams()
+    _validate_task(task, params)
+    t_begin = time.perf_counter()
+    data = kernel_data(env, model, task, params)
+    order = model.tables.order
+    n_hist = order - 1
+    bos = len(model.names)  # token id of <s> in the tables
+    statics = {"n_candidates": params.max_candidates, "ik_iters": params.ik_iters}
+    scal = lambda v: jnp.float32(v)  # noqa: E731
+    traced = (scal(params.max_cand_dist), scal(params.ik_tol), scal(params.ik_damping))
+    stats = dict(env.stats)
+    stats.update(iterations=0, validations=0, kernel_calls=0, compile_s=0.0)
+
+    def finish(
+        found: bool,
+        reason: str | None,
+        node: int | None,
+        nodes: _Nodes | None,
+        kernel_s=0.0,
+        host_s=0.0,
+    ):
+        stats["planning_s"] = time.perf_counter() - t_begin
+        calls = max(stats["kernel_calls"], 1)
+        stats["expansion_ms_mean"] = 1e3 * kernel_s / calls
+        stats["host_ms_per_iter"] = 1e3 * host_s / max(stats["iterations"], 1)
+        stats["validations_per_s"] = stats["validations"] / kernel_s if kernel_s > 0 else 0.0
+        poses = _trace(nodes, node, model) if node is not None else []
+        logp = nodes.logp[node] if node is not None else None
+        return Plan(
+            task=task,
+            env_name=env.name,
+            model=model,
+            params=params,
+            found=found,
+            reason=reason,
+            log10_prob=logp,
+            poses=poses,
+            stats=stats,
+        )
+
+    # Node 0 is the empty path (<s>); its expansion validates the start pose.
+    nodes = _Nodes([], [], [], [], [], [], [], [], [], [])
+    nodes.add(-1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None)
+    heap: list[tuple[float, int]] = [(0.0, 0)]
+    k = params.frontier
+    trans = np.asarray(
+        model.translation.table, np.float32
+    )  # distances add up on the host, in float64
+    kernel_s = host_s = 0.0
+    extractions = 0
+    while True:
+        t_host = time.perf_counter()
+        if not heap:
+            return finish(
+                False,
+                "search space exhausted: no valid pose sequence reaches the goal",
+                None,
+                nodes,
+                kernel_s,
+                host_s,
+            )
+        if stats["iterations"] >= params.max_iterations:
+            return finish(
+                False,
+                f"iteration cap reached ({params.max_iterations})",
+                None,
+                nodes,
+                kernel_s,
+                host_s,
+            )
+        if len(heap) > params.max_heap:
+            return finish(
+                False,
+                f"heap cap reached ({params.max_heap} active paths)",
+                None,
+                nodes,
+                kernel_s,
+                host_s,
+            )
+        if time.perf_counter() - t_begin > params.max_time_s:
+            return finish(
+                False,
+                f"wall-time cap reached ({params.max_time_s} s)",
+                None,
+                nodes,
+                kernel_s,
+                host_s,
+            )
+        extractions += 1
+        frontier = [heapq.heappop(heap)[1] for _ in range(min(k, len(heap)))]
+        stats["iterations"] += len(frontier)
+        if extractions % params.prune_period == 0:
+            prune_dist = min(nodes.distance[frontier[0]], task.distance) - params.prune_thresh
+            heap = [e for e in heap if nodes.distance[e[1]] >= prune_dist]
+            heapq.heapify(heap)
+        for nid in frontier:
+            if (
+                nid > 1
+                and nodes.distance[nid] > task.distance
+                and nodes.pose[nid] == model.start_id
+            ):
+                host_s += time.perf_counter() - t_host
+                return finish(True, None, nid, nodes, kernel_s, host_s)
+        if frontier == [0]:
+            extractions = 0  # the empty path is no iteration of Algorithm 1
+            stats["iterations"] = 0
+        hist = np.full((k, n_hist), -1, np.int32)
+        last = np.zeros(k, np.int32)
+        dist = np.zeros(k, np.float32)
+        run = np.zeros((k, 2), np.int32)
+        ok = np.zeros(k, bool)
+        for j, nid in enumerate(frontier):
+            hist[j], last[j], dist[j], run[j], ok[j] = (
+                nodes.history[nid],
+                nodes.pose[nid],
+                nodes.distance[nid],
+                nodes.run[nid],
+                True,
+            )
+        args = (
+            data,
+            jnp.asarray(hist),
+            jnp.asarray(last),
+            jnp.asarray(dist),
+            jnp.asarray(run),
+            jnp.asarray(ok),
+            *traced,
+        )
+        exe, c_s = compiled(expand_kernel, "expand", statics, *args)
+        stats["compile_s"] += c_s
+        host_s += time.perf_counter() - t_host
+        t_kernel = time.perf_counter()
+        ex = jax.device_get(exe(*args))
+        kernel_s += time.perf_counter() - t_kernel
+        t_host = time.perf_counter()
+        stats["kernel_calls"] += 1
+        if frontier == [0]:
+            if not ex.valid[0, 0]:
+                return finish(
+                    False,
+                    "start pose LFRF_1 has no reachable support for both feet within "
+                    f"max_cand_dist={params.max_cand_dist} m of the start (start off the floor?)",
+                    None,
+                    nodes,
+                    kernel_s,
+                    host_s,
+                )
+        else:
+            stats["validations"] += int(ex.checked.sum())
+        s = ex.pose.shape[1]
+        val = ex.validation
+        for j, si in zip(*np.nonzero(ex.valid), strict=False):
+            parent = frontier[j]
+            pose = int(ex.pose[j, si])
+            flat = j * s + si
+            logp = nodes.logp[parent] + float(ex.step_logp[j, si])
+            step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
+            nid = nodes.add(
+                parent,
+                pose,
+                nodes.distance[parent] + step,
+                logp,
+                (int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
+                nodes.history[parent][1:] + (pose,),
+                val.q[flat],
+                val.contact[flat],
+                val.belief[flat],
+                val.root[flat],
+            )
+            heapq.heappush(heap, (heap_key(logp), nid))
+        host_s += time.perf_counter() - t_host
+
+
+def _trace(nodes: _Nodes, node: int, model: PoseModel) -> list[PlanPose]:
+    chain = []
+    while node > 0:  # node 0 is the empty path
+        chain.append(node)
+        node = nodes.parent[node]
+    out = []
+    for nid in reversed(chain):
+        pose = nodes.pose[nid]
+        support = [ee for e, ee in enumerate(EE_NAMES) if model.vocab.support[pose, e]]
+        contacts = {
+            ee: (nodes.contact[nid][e].tolist(), float(nodes.belief[nid][e]))
+            for e, ee in enumerate(EE_NAMES)
+            if model.vocab.support[pose, e]
+        }
+        out.append(
+            PlanPose(
+                name=str(model.names[pose]),
+                support=support,
+                distance=nodes.distance[nid],
+                root=np.asarray(nodes.root[nid], float).tolist(),
+                joints=np.asarray(nodes.q[nid], float).tolist(),
+                contacts=contacts,
+            )
+        )
+    return out
