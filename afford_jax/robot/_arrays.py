@@ -207,7 +207,7 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
     chain_axis = np.tile(np.array([0.0, 0.0, 1.0]), (4, L, 1))
     chain_lower = np.zeros((4, L))
     chain_upper = np.zeros((4, L))
-    for e, ee in enumerate(EE_NAMES):
+    for e in range(len(EE_NAMES)):
         path_link[e, : len(paths[e])] = paths[e]
         path_slot[e, : len(paths[e])] = slots[e]
         for k, li in enumerate(li for li, s in zip(paths[e], slots[e], strict=False) if s >= 0):

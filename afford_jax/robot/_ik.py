@@ -107,7 +107,9 @@ def _chain_point(g_r, g_t, axis, jtype, qc):
     o = jnp.stack(origins, 1)
     z = jnp.stack(axes, 1)
     jac = jnp.where(
-        (jtype == 1)[..., None], jnp.cross(z, t[:, None] - o), jnp.where((jtype == 2)[..., None], z, 0.0)
+        (jtype == 1)[..., None],
+        jnp.cross(z, t[:, None] - o),
+        jnp.where((jtype == 2)[..., None], z, 0.0),
     )
     return t, jac
 
