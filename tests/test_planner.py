@@ -58,8 +58,6 @@ def test_exact_mode_matches_sequential_reference(name, plans_2m, model):
 
 def _pk_contact_points(model, q, root):
     """Contact points by pytorch-kinematics FK (the reference), world frame."""
-    import pytorch_kinematics as pk
-
     robot = model.robot
     chain = _pk_chain(str(robot.urdf_path))
     th = {n: float(v) for n, v in zip(robot.joint_names, q, strict=False)}
@@ -82,7 +80,6 @@ def _pk_contact_points(model, q, root):
         root_t_link = np.linalg.inv(base_t_root) @ base_t_link
         p_root = root_t_link[:3, :3] @ robot.ee_offset[ee] + root_t_link[:3, 3]
         out[ee] = r_world @ p_root + pos
-    del pk
     return out
 
 

@@ -1,12 +1,19 @@
 """Planner benchmarks: exact mode against the sequential reference, and frontier mode.
 
-Records ``plan_exact`` (impl ``afford_jax`` and ``reference``, with
-``speedup_vs_reference`` and ``same_plan``) and ``plan_frontier`` (warm
-planning time, first plan including compilation), one per configuration.
+Records, one per configuration (scenario x distance):
+``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
+``same_plan``, and impl ``reference``), ``plan_frontier`` (frontier of
+``FRONTIER`` paths), both warm (kernels compiled beforehand), and one
+``plan_first`` record: a fresh process (no compilation cache) planning the
+default scenario end to end, capture and compilation included.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import subprocess
+import sys
 import time
 
 from afford_jax.planner import (
@@ -16,7 +23,6 @@ from afford_jax.planner import (
     pose_model,
     scenario_environment,
 )
-from afford_jax.planner._api import plan_scenario
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
 FRONTIER = 16
@@ -29,42 +35,51 @@ def _configs(quick: bool):
             yield name, float(d)
 
 
-def _record(bench, impl, name, d, plan, **extra):
+def _record(bench, impl, name, d, plan, batch=1, **extra):
     s = plan.stats
+    run_s = s["planning_s"]
     return {
         "benchmark": bench,
         "impl": impl,
-        "batch": extra.pop("batch", 1),
+        "batch": batch,
         "scenario": name,
         "distance": d,
         "found": plan.found,
-        "per_s": s.get("validations", 0) / max(s["planning_s"], 1e-9),
+        "per_s": s.get("validations", 0) / max(run_s, 1e-9),
         "success": float(plan.found),
         "compile_s": s.get("compile_s", 0.0),
-        "run_s": s["planning_s"],
-        "planning_s": s["planning_s"],
+        "run_s": run_s,
+        "planning_s": run_s,
         "iterations": s.get("iterations"),
         "validations": s.get("validations"),
-        "validations_per_s": s.get("validations", 0) / max(s["planning_s"], 1e-9),
+        "validations_per_s": s.get("validations", 0) / max(run_s, 1e-9),
+        "expansion_ms_mean": s.get("expansion_ms_mean"),
+        "host_ms_per_iter": s.get("host_ms_per_iter"),
         **extra,
     }
 
 
-def run(quick: bool) -> list[dict]:
-    import math
+def _first_plan_s() -> float:
+    """Seconds for a fresh process to plan the default scenario, compilation cache off."""
+    code = "from afford_jax.planner import plan_scenario; p = plan_scenario(); assert p.found, p.reason"
+    env = dict(os.environ, AFFORD_JAX_CACHE="off")
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, capture_output=True)
+    return time.perf_counter() - t0
 
+
+def run(quick: bool) -> list[dict]:
     out: list[dict] = []
-    exact = PlannerParams()
-    beam = PlannerParams(frontier=FRONTIER)
+    exact, beam = PlannerParams(), PlannerParams(frontier=FRONTIER)
     model = pose_model()
     for name, d in _configs(quick):
         sc = load_scenario(name)
         env = scenario_environment(name, 0, exact.lam)
         heading = math.radians(sc.heading_deg)
-        plan_in(env, sc.start, heading, d, exact)  # compile (cached executables) outside the timing
+        plan_in(env, sc.start, heading, d, exact)  # compiles (executables are cached per process)
         fast = plan_in(env, sc.start, heading, d, exact)
         ref = ReferencePlanner(env, model, exact).plan(fast.task)
-        same = fast.names == ref.names
+        same = fast.found == ref.found and fast.names == ref.names
         speedup = ref.stats["planning_s"] / max(fast.stats["planning_s"], 1e-9)
         out.append(
             _record(
@@ -78,13 +93,21 @@ def run(quick: bool) -> list[dict]:
             )
         )
         out.append(_record("plan_exact", "reference", name, d, ref, same_plan=same))
-        t0 = time.perf_counter()
-        first = plan_scenario(name, d, params=beam) if not out[:-2] else None
-        first_s = time.perf_counter() - t0 if first is not None else None
+        plan_in(env, sc.start, heading, d, beam)
         warm = plan_in(env, sc.start, heading, d, beam)
+        out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER))
+    if not quick:
+        s = _first_plan_s()
         out.append(
-            _record(
-                "plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER, first_plan_s=first_s
-            )
+            {
+                "benchmark": "plan_first",
+                "impl": "afford_jax",
+                "batch": 1,
+                "per_s": 1.0 / s,
+                "success": 1.0,
+                "compile_s": None,
+                "run_s": s,
+                "planning_s": s,
+            }
         )
     return out

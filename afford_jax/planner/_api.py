@@ -28,12 +28,19 @@ def pose_model(robot: str = "armar4") -> PoseModel:
 
 
 @functools.lru_cache(maxsize=16)
-def scenario_environment(scenario: str, seed: int = 0, lam: float = 0.5) -> Environment:
+def scenario_environment(
+    scenario: str, seed: int = 0, lam: float = 0.5, cell_size: float = 0.25
+) -> Environment:
     """Capture a scenario (simulated sensor, ``seed``) and perceive it (cached per process)."""
     from afford_jax.scene import capture, load_scenario
 
     sc = load_scenario(scenario)
-    return perceive(capture(sc, seed=seed), name=sc.name, lam=lam, seed=seed)
+    return perceive(capture(sc, seed=seed), name=sc.name, lam=lam, seed=seed, cell_size=cell_size)
+
+
+def _cell_size(params: PlannerParams) -> float:
+    # The grid index answers radii up to its cell size; 0.25 m covers the default search radius.
+    return max(0.25, float(params.max_cand_dist))
 
 
 def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
@@ -94,7 +101,7 @@ def plan_scenario(
 
     params = params or PlannerParams()
     sc = load_scenario(scenario)
-    env = scenario_environment(str(scenario), seed, params.lam)
+    env = scenario_environment(str(scenario), seed, params.lam, _cell_size(params))
     d = float(sc.distances[0] if distance is None else distance)
     return plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
 
@@ -113,5 +120,5 @@ def plan_cloud(
     params = params or PlannerParams()
     points = load_cloud(cloud) if isinstance(cloud, (str, Path)) else np.asarray(cloud, float)
     name = str(cloud) if isinstance(cloud, (str, Path)) else "cloud"
-    env = perceive(points, name=name, lam=params.lam, seed=seed)
+    env = perceive(points, name=name, lam=params.lam, seed=seed, cell_size=_cell_size(params))
     return plan_in(env, start_xy, math.radians(heading_deg), distance, params)

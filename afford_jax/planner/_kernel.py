@@ -148,6 +148,8 @@ def _ranked_candidates(
     _, order = jax.lax.top_k(score, m)  # stable: equal scores keep the lower slot first
     take = lambda a: jnp.take_along_axis(a, order, axis=1)  # noqa: E731
     idx = take(idx)
+    if index.points.shape[0] == 0:  # a scene without support of this kind: nothing to gather
+        return jnp.zeros((*idx.shape, 3), jnp.float32), take(e), take(ok)
     pos = index.points[jnp.maximum(idx, 0)]
     return pos, take(e), take(ok)
 

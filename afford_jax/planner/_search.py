@@ -139,6 +139,15 @@ def plan_path(
     """Best-first search (Algorithm 1); exact mode for ``params.frontier == 1``, a beam otherwise."""
     params = params or PlannerParams()
     _validate_task(task, params)
+    limit = min(
+        float(env.hand_index.reach * env.hand_index.cell_size),
+        float(env.foot_index.reach * env.foot_index.cell_size),
+    )
+    if params.max_cand_dist > limit * (1 + 1e-6):
+        raise ValueError(
+            f"max_cand_dist={params.max_cand_dist} exceeds the support index's reach {limit:g} m; "
+            "perceive the scene with cell_size >= max_cand_dist"
+        )
     t_begin = time.perf_counter()
     data = kernel_data(env, model, task, params)
     order = model.tables.order
@@ -177,6 +186,13 @@ def plan_path(
             stats=stats,
         )
 
+    if len(env.foot.points) == 0:
+        return finish(
+            False,
+            f"the scene has no support affordances for the feet (lambda={env.lam})",
+            None,
+            None,
+        )
     # Node 0 is the empty path (<s>); its expansion validates the start pose.
     nodes = _Nodes([], [], [], [], [], [], [], [], [], [])
     nodes.add(-1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None)

@@ -1,0 +1,108 @@
+"""The planner on user clouds (any floor height, any heading) and on degenerate inputs."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from afford_jax.cli import main
+from afford_jax.planner import PlannerParams, plan_cloud, plan_scenario
+from afford_jax.scene import capture, load_scenario, save_cloud
+
+
+@pytest.fixture(scope="module")
+def cloud_1b():
+    return capture(load_scenario("scenario_1b"), seed=0)
+
+
+def _rotate(points, deg, lift):
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    r = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return points @ r.T + np.array([0.0, 0.0, lift])
+
+
+def test_cloud_with_other_heading_and_floor_height(cloud_1b):
+    # The same room turned by 60 degrees and lifted by 0.4 m: the floor is found, the start takes its
+    # height and the plan walks along the turned path.
+    sc = load_scenario("scenario_1b")
+    turned = _rotate(cloud_1b, 60.0, 0.4)
+    start = _rotate(np.array([[*sc.start, 0.0]]), 60.0, 0.0)[0, :2]
+    plan = plan_cloud(turned, start, 1.0, heading_deg=60.0)
+    assert plan.found, plan.reason
+    assert abs(plan.task.start[2] - 0.4) < 0.03  # the floor plane's height, within its noise
+    last = np.asarray(plan.poses[-1].root[:3])
+    along = (last[:2] - start) @ np.array([math.cos(math.radians(60)), math.sin(math.radians(60))])
+    assert along > 0.8
+    for p in plan.poses:
+        for ee in ("LF", "RF"):
+            if ee in p.contacts:
+                assert abs(p.contacts[ee][0][2] - 0.4) < 0.03
+
+
+def test_cli_plans_a_cloud_file(tmp_path, cloud_1b):
+    sc = load_scenario("scenario_1b")
+    path = tmp_path / "room.ply"
+    save_cloud(path, cloud_1b)
+    out = tmp_path / "plan.json"
+    code = main(
+        [
+            "plan",
+            "--cloud",
+            str(path),
+            "--start",
+            str(sc.start[0]),
+            str(sc.start[1]),
+            "--distance",
+            "1.0",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    assert json.loads(out.read_text())["found"] is True
+
+
+def test_cli_not_found_writes_the_reason(tmp_path):
+    out = tmp_path / "plan.json"
+    assert (
+        main(["plan", "scenario_1b", "--distance", "2", "--max-iterations", "2", "--out", str(out)])
+        == 1
+    )
+    data = json.loads(out.read_text())
+    assert data["found"] is False and "iteration cap" in data["reason"]
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["--distance", "0"],
+        ["--prune-period", "0"],
+        ["--prune-thresh", "-1"],
+        ["--cloud", "missing.ply", "--start", "0", "0", "--distance", "1"],
+    ],
+)
+def test_cli_bad_input_exit_code(args, capsys):
+    assert main(["plan", *args]) == 2
+    assert "error" in capsys.readouterr().err
+
+
+def test_cloud_without_floor_is_a_clear_error():
+    rng = np.random.default_rng(0)
+    wall = np.c_[rng.uniform(0, 4, 5000), np.full(5000, 1.0), rng.uniform(0, 2, 5000)]
+    with pytest.raises(ValueError, match="floor"):
+        plan_cloud(wall, (1.0, 0.0), 1.0)
+
+
+def test_scene_without_support_affordances_is_not_found():
+    # lambda above every belief leaves no support points at all.
+    plan = plan_scenario("scenario_1b", 1.0, params=PlannerParams(lam=0.999))
+    assert not plan.found and "support" in plan.reason
+
+
+def test_radius_beyond_the_index_is_rebuilt():
+    plan = plan_scenario("scenario_1b", 1.0, params=PlannerParams(max_cand_dist=0.3))
+    assert plan.found, plan.reason
+    assert plan.params.max_cand_dist == 0.3
