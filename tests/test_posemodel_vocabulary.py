@@ -47,7 +47,12 @@ def test_neutral_pose(vocab, robot):
 
 
 def test_left_right_symmetry(vocab):
-    tol = 2 * vocab.ik_err.max() + 1e-4  # both sides solved by IK apart, float32 storage
+    # Both sides are solved by IK apart (2 x IK error), stored in float32 (1e-4), on a robot whose
+    # URDF is itself not exactly symmetric: its neutral pose (LFRF_1, no IK) shows that asymmetry.
+    k = list(vocab.names).index("LFRF_1")
+    asymmetry = np.abs(mirror_points(vocab.ee_rel[k]) - vocab.ee_rel[k]).max()
+    assert asymmetry < 5e-3  # the URDF's left/right difference is millimetres, not a mirroring bug
+    tol = 2 * vocab.ik_err.max() + asymmetry + 1e-4
     for i, name in enumerate(vocab.names):
         j = vocab.mirror[i]
         assert vocab.mirror[j] == i

@@ -13,8 +13,8 @@ models) runs on them exactly as it would on recorded motions. What it assumes:
   double-support phase; the pelvis advances with the feet and sways over the
   stance foot;
 - hands hang and swing opposite to the legs; when a table or rail lies within
-  the arm's reach (``BodyModel.reachable``) the demonstrator almost always
-  (probability 0.85-1 per motion) places the hand on it as a foot lands, keeps
+  the arm's reach (``BodyModel.reachable``, crouching down to ``CROUCH_MAX`` if
+  need be) the demonstrator places the hand on it as a foot lands, keeps
   it there while it stays within reach (up to a few steps), lets go as a foot
   lifts and grasps again further on; with surfaces on both sides both hands
   do so, each on its own side;
@@ -36,6 +36,12 @@ from afford_jax.posemodel._hallway import Hallway
 from afford_jax.posemodel._support import EE_NAMES, mirror_masks, mirror_points
 
 LH, RH, LF, RF = (EE_NAMES.index(n) for n in ("LH", "RH", "LF", "RF"))
+# Deepest crouch below the neutral root height (m): the robot's knees leave little room to
+# lift a swinging foot below it (a 6 cm lift fits down to ~0.18 m, 3 cm to ~0.21 m).
+CROUCH_MAX = 0.20
+# The foot lift the legs allow at a crouch ``c`` below the neutral root height: LIFT_ROOM - c
+# (9 cm at 0.14 m, 4 cm at the deepest crouch).
+LIFT_ROOM = 0.23
 
 
 @dataclass(frozen=True)
@@ -94,8 +100,8 @@ def generate_walk(
     t_single = dt * round(float(rng.uniform(0.45, 0.6)) / dt)
     t_double = dt * max(2, round(float(rng.uniform(0.12, 0.2)) / dt))
     width = half_width * float(rng.uniform(0.95, 1.15))
-    walk_h = h0 - float(rng.uniform(0.06, 0.16))
-    lift = float(rng.uniform(0.06, 0.11))
+    walk_h = h0 - float(rng.uniform(0.06, 0.14))
+    lift = float(rng.uniform(0.06, 0.10))
     sway = float(rng.uniform(0.01, 0.03))
     t_stand0, t_stand1, t_settle = (dt * round(float(rng.uniform(0.4, 0.7)) / dt) for _ in range(3))
     first = LF if rng.uniform() < 0.5 else RF
@@ -126,14 +132,19 @@ def generate_walk(
     # Feet: piecewise, each step moves one foot; between steps both rest.
     for foot in (LF, RF):
         ee[:, foot] = [0.0, n0[foot, 1], foot_z[foot - LF]]
+    # Phase boundaries lie on the frame grid; a tolerance keeps rounding from labelling the
+    # landing frame (foot down, at rest) or the lift-off frame as swinging.
+    eps = 1e-6 * dt
+    swings = []  # (foot, swing frames, lift profile sin(pi s)) for the final foot heights
     for foot, t0, xa, xb, ya, yb in steps:
-        after = times >= t0 + t_single
-        during = (times > t0) & ~after
+        after = times >= t0 + t_single - eps
+        during = (times > t0 + eps) & ~after
         s = np.clip((times - t0) / t_single, 0.0, 1.0)
         m = _minjerk(s)
         ee[during, foot, 0] = xa + (xb - xa) * m[during]
         ee[during, foot, 1] = ya + (yb - ya) * m[during]
         ee[during, foot, 2] = foot_z[foot - LF] + lift * np.sin(np.pi * s[during])
+        swings.append((foot, during, np.sin(np.pi * s[during])))
         ee[after, foot, :2] = [xb, yb]
         contact[during, foot] = False
 
@@ -191,6 +202,11 @@ def generate_walk(
         t_a, t_b = times[ep["on"]] - 0.5, times[ep["off"]] + 0.6
         w = np.interp(times, [t_a - 0.4, t_a, t_b, t_b + 0.4], [0.0, 1.0, 1.0, 0.0])
         root[:, 2] = np.minimum(root[:, 2], base_z + w * (ep["h"] - base_z))
+    # A crouched leg lifts its foot less (keeps the swing within the robot's knee range, so
+    # the robot's foot really leaves the floor and comes down at the landing frame).
+    room = np.maximum(LIFT_ROOM - (h0 - root[:, 2]), 0.0)
+    for foot, during, prof in swings:
+        ee[during, foot, 2] = foot_z[foot - LF] + np.minimum(lift, room[during]) * prof
     kept = []
     for ep in holds:
         # The other hand's crouch may move this one out of reach: skip that grasp.
@@ -222,23 +238,28 @@ def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> 
     the coupled foot lifts off; it moves forward while that foot swings and grasps again as
     it lands. ``lands`` / ``lifts`` are the coupled foot's landing / first swing frames. A
     grasp needs a spot on a surface of the hand's side that stays within reach for the whole
-    hold (at the crouch the surface asks for); the demonstrator uses almost every one.
+    hold (at the crouch the surface asks for); the demonstrator uses every one.
     """
     side = 1 if i == 0 else -1
     surfaces = [s for s in hallway.surfaces if s.side == side]
     out: list[dict] = []
     if not surfaces:
         return out
-    p_use = float(rng.uniform(0.9, 1.0))
-    # Per surface: where across it the hand goes, and the crouch that brings it level.
+    # Per surface: where across it the hand goes, and the crouch that brings it level; when
+    # the hand does not reach it there, the demonstrator reaches further onto a table or
+    # crouches deeper (in 3 cm steps, to CROUCH_MAX) and keeps the first level that works
+    # for that surface (no bobbing).
     style = {}
     for s in surfaces:
         if s.kind == "table":
-            y = side * (s.near_edge + float(rng.uniform(0.02, 0.06)))
+            # Near the edge by preference, further onto the table where that is out of reach.
+            d = float(rng.uniform(0.02, 0.06))
+            ys = [side * (s.near_edge + dd) for dd in (d, d + 0.06, d + 0.12)]
         else:
-            y = 0.5 * (s.y0 + s.y1)
-        h = float(np.clip(s.z + rng.uniform(-0.1, -0.04), h0 - 0.24, h0 - 0.04))
-        style[s] = (y, h)
+            ys = [0.5 * (s.y0 + s.y1)]
+        h = float(np.clip(s.z + rng.uniform(-0.1, -0.04), h0 - CROUCH_MAX, h0 - 0.04))
+        deeper = np.arange(h - 0.03, h0 - CROUCH_MAX - 1e-9, -0.03).tolist()
+        style[s] = [(y, hh) for hh in [h, *deeper, h0 - CROUCH_MAX] for y in ys]
     bias = float(rng.uniform(-0.03, 0.03))  # how far ahead within the reachable span
     lifts = np.asarray(lifts)
     for k_on in lands:
@@ -251,26 +272,30 @@ def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> 
         idx = np.arange(k_on, k_off + 1)
         best = None
         for s in surfaces:
-            y, h = style[s]
             x = root[k_on, 0] + np.arange(-0.3, 0.7, 0.02)
             x = x[(x >= s.x0 + 0.05) & (x <= s.x1 - 0.05)]
             if len(x) == 0:
                 continue
-            rel = np.empty((len(x), len(idx), 3))
-            rel[..., 0] = x[:, None] - root[idx, 0]
-            rel[..., 1] = y - root[idx, 1]
-            rel[..., 2] = s.z - min(h, float(root[idx, 2].min()))
-            ok = body.reachable(i, rel.reshape(-1, 3)).reshape(len(x), len(idx)).all(axis=1)
-            if not ok.any():
+            for j, (y, h) in enumerate(style[s]):  # noqa: B007 (j is kept below)
+                rel = np.empty((len(x), len(idx), 3))
+                rel[..., 0] = x[:, None] - root[idx, 0]
+                rel[..., 1] = y - root[idx, 1]
+                rel[..., 2] = s.z - min(h, float(root[idx, 2].min()))
+                ok = body.reachable(i, rel.reshape(-1, 3)).reshape(len(x), len(idx)).all(axis=1)
+                if ok.any():
+                    break
+            else:
                 continue
             good = x[ok]
             # The middle of the span that stays within reach (nudged by the style bias).
             xc = float(np.clip(0.5 * (good.min() + good.max()) + bias, good.min(), good.max()))
             xc = float(good[np.argmin(np.abs(good - xc))])
             if best is None or len(good) > best[2]:
-                best = (np.array([xc, y, s.z]), h, len(good))
-        if best is None or rng.uniform() > p_use:
+                best = (np.array([xc, y, s.z]), h, len(good), s, j)
+        if best is None:
             continue
+        s_best, j = best[3], best[4]
+        style[s_best] = style[s_best][j:]  # this crouch level from now on
         out.append({"i": i, "on": int(k_on), "off": k_off, "target": best[0], "h": best[1]})
     return out
 
