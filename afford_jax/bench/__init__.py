@@ -28,7 +28,9 @@ SUITES: dict[str, str] = {
 }
 
 
-def time_jitted(fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.2) -> tuple[float, float, Any]:
+def time_jitted(
+    fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.2
+) -> tuple[float, float, Any]:
     """Compile ``fn`` (a ``jax.jit``-ed callable) for ``args``, then time warm calls.
 
     Returns ``(compile_s, run_s, out)`` where ``run_s`` is the median seconds of one
@@ -52,7 +54,9 @@ def time_jitted(fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.
     return compile_s, float(np.median(times)), out
 
 
-def time_host(fn: Callable, *args: Any, repeats: int = 3, min_time: float = 0.2) -> tuple[float, Any]:
+def time_host(
+    fn: Callable, *args: Any, repeats: int = 3, min_time: float = 0.2
+) -> tuple[float, Any]:
     """Median seconds of one call of a plain (host) function, and its last output."""
     import numpy as np
 
@@ -69,7 +73,11 @@ def time_host(fn: Callable, *args: Any, repeats: int = 3, min_time: float = 0.2)
 
 
 def machine_info() -> dict[str, Any]:
-    info = {"platform": platform.platform(), "processor": platform.processor(), "cpus": os.cpu_count()}
+    info = {
+        "platform": platform.platform(),
+        "processor": platform.processor(),
+        "cpus": os.cpu_count(),
+    }
     try:
         with open("/proc/cpuinfo") as f:
             for line in f:
@@ -83,7 +91,17 @@ def machine_info() -> dict[str, Any]:
 
 def versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
-    for name in ("afford_jax", "jax", "jaxlib", "numpy", "scipy", "torch", "pytorch_kinematics", "open3d", "trimesh"):
+    for name in (
+        "afford_jax",
+        "jax",
+        "jaxlib",
+        "numpy",
+        "scipy",
+        "torch",
+        "pytorch_kinematics",
+        "open3d",
+        "trimesh",
+    ):
         try:
             mod = importlib.import_module(name)
             out[name] = str(getattr(mod, "__version__", "?"))
@@ -114,15 +132,45 @@ def format_table(results: list[dict]) -> str:
         return "" if v is None else str(v)
 
     rows = [[fmt(r.get(c)) for c in cols] for r in results]
-    widths = [max(len(c), *(len(row[i]) for row in rows)) if rows else len(c) for i, c in enumerate(cols)]
-    line = lambda vals: "  ".join(v.ljust(w) for v, w in zip(vals, widths))  # noqa: E731
+    widths = [
+        max(len(c), *(len(row[i]) for row in rows)) if rows else len(c) for i, c in enumerate(cols)
+    ]
+    line = lambda vals: "  ".join(v.ljust(w) for v, w in zip(vals, widths, strict=True))  # noqa: E731
     return "\n".join([line(cols), line(["-" * w for w in widths]), *(line(r) for r in rows)])
 
 
+def format_markdown(report: dict[str, Any]) -> str:
+    """The report as Markdown: machine and versions, then one table per benchmark."""
+    m, v = report["machine"], report["versions"]
+    lines = [
+        f"machine: {m.get('cpu_model', m.get('processor'))}, {m.get('cpus')} CPUs, {m.get('platform')}",
+        "versions: " + ", ".join(f"{k} {val}" for k, val in v.items()),
+        "",
+    ]
+    by_bench: dict[str, list[dict]] = {}
+    for r in report["results"]:
+        by_bench.setdefault(r["benchmark"], []).append(r)
+
+    def fmt(x: Any) -> str:
+        if isinstance(x, float):
+            return f"{x:.4g}"
+        return "" if x is None else str(x)
+
+    for name, rows in by_bench.items():
+        cols = [c for c in dict.fromkeys(k for r in rows for k in r) if c != "benchmark"]
+        lines += [f"### {name}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |" for r in rows]
+        lines.append("")
+    return "\n".join(lines)
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--only", default="", help=f"comma-separated suites (default: all of {sorted(SUITES)})")
+    p.add_argument(
+        "--only", default="", help=f"comma-separated suites (default: all of {sorted(SUITES)})"
+    )
     p.add_argument("--quick", action="store_true", help="small batches, for a smoke run")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    p.add_argument("--markdown", metavar="FILE", help="write the report as Markdown tables")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -133,4 +181,8 @@ def main(args: argparse.Namespace) -> int:
         with open(args.json, "w") as f:
             json.dump(report, f, indent=2)
         print(f"wrote {args.json}")
+    if args.markdown:
+        with open(args.markdown, "w") as f:
+            f.write(format_markdown(report))
+        print(f"wrote {args.markdown}")
     return 0
