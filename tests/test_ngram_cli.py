@@ -61,8 +61,22 @@ def test_missing_corpus_exits_2(tmp_path, capsys):
 
 def test_synthetic_corpus(tmp_path):
     posemodel = importlib.import_module("afford_jax.posemodel")
-    if not hasattr(posemodel, "synthetic_token_corpus"):
-        pytest.skip("afford_jax.posemodel.synthetic_token_corpus is not available yet")
     out = tmp_path / "syn.arpa"
     assert main(["train", "--synthetic", "--order", "3", "--out", str(out)]) == 0
-    assert read_arpa(out).order == 3
+    model = read_arpa(out)
+    assert model.order == 3
+    # Every configuration pose of the robot is in the vocabulary, so the planner accepts the model.
+    names = [str(n) for n in posemodel.load_vocabulary("armar4").names]
+    model.to_tables(names)
+
+
+def test_vocab_file_adds_tokens(tmp_path):
+    corpus = tmp_path / "c.txt"
+    corpus.write_text("a b a\nb a\n")
+    vocab = tmp_path / "v.txt"
+    vocab.write_text("a\nb\nc\n")
+    out = tmp_path / "m.arpa"
+    assert (
+        main(["train", str(corpus), "--order", "2", "--vocab", str(vocab), "--out", str(out)]) == 0
+    )
+    assert "c" in read_arpa(out).vocab

@@ -4,8 +4,11 @@ CORPUS is an SRILM text file (one sentence per line, whitespace-separated
 tokens, ``<s>``/``</s>`` implied) or a folder of MMM motion files (tokenised
 by :mod:`afford_jax.posemodel`); ``--synthetic`` trains on the package's
 synthetic demonstration corpus instead. The vocabulary is the corpus's
-tokens; whether they match a robot's configuration poses is checked when the
-model is used for planning.
+tokens plus those of ``--vocab`` (a file with one token per line, as SRILM's
+``-vocab``, or ``robot:NAME`` for that robot's configuration poses; with
+``--synthetic`` the default is ``robot:armar4``, so that poses the corpus never
+visits keep a probability). Whether a model's tokens match a robot's
+configuration poses is checked when the model is used for planning.
 """
 
 from __future__ import annotations
@@ -28,6 +31,25 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--variant", choices=VARIANTS, default="interpolated", help="Witten-Bell variant"
     )
     p.add_argument("--out", required=True, help="ARPA file to write")
+    p.add_argument(
+        "--vocab",
+        help="extra vocabulary: a file with one token per line, or robot:NAME (its configuration poses)",
+    )
+
+
+def load_vocab(spec: str | None, synthetic: bool) -> list[str]:
+    """Tokens the model must know beyond the corpus (see module docstring)."""
+    if spec is None and synthetic:
+        spec = "robot:armar4"
+    if spec is None:
+        return []
+    if spec.startswith("robot:"):
+        vocab = _posemodel_function("load_vocabulary")(spec.split(":", 1)[1])
+        return [str(n) for n in vocab.names]
+    path = Path(spec)
+    if not path.is_file():
+        raise ValueError(f"--vocab {spec!r} is neither a file nor robot:NAME")
+    return [t for line in path.read_text().splitlines() for t in line.split()]
 
 
 def _posemodel_function(name: str):
@@ -65,7 +87,8 @@ def main(args: argparse.Namespace) -> int:
     if args.order < 1:
         raise ValueError(f"--order must be >= 1, got {args.order}")
     sentences = load_sentences(args.corpus, args.synthetic)
-    model = train_ngram(sentences, order=args.order, variant=args.variant)
+    vocab = load_vocab(args.vocab, args.synthetic)
+    model = train_ngram(sentences, order=args.order, variant=args.variant, vocab=vocab)
     out = write_arpa(model, args.out)
     n_tokens = sum(len(s) for s in sentences)
     sizes = ", ".join(f"{k}-grams={n}" for k, n in model.counts().items())
