@@ -119,6 +119,9 @@ def _map_compact(mask: jax.Array, capacity: int, fn, init):
 
 
 def _bucket(n: int, lo: int = 16) -> int:
+    # Compaction capacities: a power of two, so a run compiles few shapes. About a sixteenth of
+    # the lanes per pass: typically a fraction of the slots hold a checked successor with a
+    # contact, and a pass over padding costs as much as one over real lanes.
     return max(lo, 1 << max(0, (n - 1).bit_length()))
 
 
@@ -143,7 +146,7 @@ def _ranked_candidates(
         jnp.zeros((q, m), jnp.float32),
         jnp.zeros((q, m), bool),
     )
-    idx, dist, e, ok = _map_compact(ask, _bucket(q // 2), search, init)
+    idx, dist, e, ok = _map_compact(ask, _bucket(q // 16), search, init)
     score = jnp.where(ok, e + (1.0 - dist / radius), -jnp.inf)
     _, order = jax.lax.top_k(score, m)  # stable: equal scores keep the lower slot first
     take = lambda a: jnp.take_along_axis(a, order, axis=1)  # noqa: E731
@@ -224,7 +227,7 @@ def validate_poses(
 
     conv0, q_0 = _map_compact(
         need,
-        _bucket(b * 4 // 2, 32),
+        _bucket(b * 4 // 16, 32),
         lambda ln, ok: ik(ln, jnp.zeros_like(ln), ok),
         (jnp.zeros(b * 4, bool), jnp.zeros((b * 4, n_q), q0.dtype)),
     )
@@ -232,7 +235,7 @@ def validate_poses(
     convr, q_r = (
         _map_compact(
             rest,
-            _bucket(b * 4 // 2, 32),
+            _bucket(b * 4 // 16, 32),
             lambda ln, ok: ik(ln // (m - 1), 1 + ln % (m - 1), ok),
             (jnp.zeros(rest.shape[0], bool), jnp.zeros((rest.shape[0], n_q), q0.dtype)),
         )
