@@ -77,14 +77,16 @@ def test_demonstrator_leans_on_reachable_surfaces(body):
 
 
 def test_hand_grasps_are_coupled_to_the_gait(body):
-    """Hands touch down as a foot lands and let go as a foot lifts; no support, no hands."""
+    """Hands touch down as a foot lands and let go as a foot lifts; every walk has support."""
     demos = demonstration_targets(body, n_motions=16, seed=2)
-    plain = 0
     for d in demos:
         feet = d.contact[:, 2:]
-        if not d.hallway.surfaces:
-            plain += 1
-            assert not d.contact[:, :2].any()
+        # As in the paper's recordings: support beside the path from right after the start.
+        assert d.hallway.surfaces
+        assert min(s.x0 for s in d.hallway.surfaces) <= 0.5
+        for i, side in ((0, 1), (1, -1)):
+            if not any(s.side == side for s in d.hallway.surfaces):
+                assert not d.contact[:, i].any()  # no surface on that side, no hand there
         heights = [s.z for s in d.hallway.surfaces if s.kind == "table"]
         assert all(0.65 <= z <= 0.95 for z in heights)
         lands = set(np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1)
@@ -95,7 +97,26 @@ def test_hand_grasps_are_coupled_to_the_gait(body):
             off = np.flatnonzero(np.diff(h) == -1) + 1
             assert set(on) <= lands  # no extra support phase at a hand touch-down
             assert set(off) <= lifts  # ... nor at a release
-    assert 0 < plain < len(demos)  # some walks have no surface at all
+    used = [d.contact[:, :2].any() for d in demos]
+    assert np.mean(used) >= 0.95  # the hands are used in (nearly) every walk
+
+
+def test_hands_lean_on_the_support_from_the_first_steps_along_it(body):
+    """A hand grasps within two landings of the pelvis coming up to its side's support."""
+    demos = demonstration_targets(body, n_motions=16, seed=4)
+    for d in demos:
+        feet = d.contact[:, 2:]
+        lands = np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1
+        for i, side in ((0, 1), (1, -1)):
+            x0 = [s.x0 for s in d.hallway.surfaces if s.side == side]
+            if not x0:
+                continue
+            held = d.contact[:, i]
+            before = int((d.root_pos[lands, 0] < min(x0) - 0.3).sum())
+            assert held.any() and (lands <= np.argmax(held)).sum() <= before + 2, d.name
+        # From the first grasp to the last steps, nearly every landing has a hand on a surface.
+        k = int((lands <= np.argmax(d.contact[:, :2].any(axis=1))).sum())
+        assert (~d.contact[lands[k:-3], :2].any(axis=1)).sum() <= 2, d.name
 
 
 def test_segmentation_recovers_generated_contacts(motions, analyses):

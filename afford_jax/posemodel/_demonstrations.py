@@ -5,7 +5,9 @@ in left/right mirror pairs: for ``n_motions`` sentences, ``ceil(n/2)`` walks are
 generated and the mirror images of the first ``floor(n/2)`` are added (137 =
 69 walks + 68 mirrors), so the corpus is symmetric up to one motion. All
 frames of all motions are solved in one batched IK call per limb (chunked to a
-fixed kernel size).
+fixed kernel size). Each walk's hallway is redrawn until the demonstrator's hands reach
+its tables and rails from the first steps (``_fits``), as in the paper's recordings where
+the support is used throughout.
 """
 
 from __future__ import annotations
@@ -32,11 +34,72 @@ def demonstration_targets(
     rng = np.random.default_rng(seed)
     n_base = (n_motions + 1) // 2
     base = [
-        generate_walk(rng, random_hallway(rng, length), body, f"synthetic_{i:03d}", rate_hz)
-        for i in range(n_base)
+        _supported_walk(rng, body, f"synthetic_{i:03d}", rate_hz, length) for i in range(n_base)
     ]
     mirrors = [d.mirrored(f"{d.name}_mirror") for d in base[: n_motions - n_base]]
     return base + mirrors
+
+
+# A hallway is redrawn (up to this many times) until its surfaces fit the demonstrator.
+MAX_HALLWAY_DRAWS = 40
+# The hands are on a surface from this many foot landings after the support comes up ...
+FIRST_GRASP_LANDING = 2
+# ... and at most this many landings after that (the last few aside) find no hand on one.
+FREE_LANDINGS = 2
+
+
+def _landings(d: DemoTargets) -> np.ndarray:
+    feet = d.contact[:, 2:]
+    return np.flatnonzero((feet[1:] & ~feet[:-1]).any(axis=1)) + 1
+
+
+def _fits(d: DemoTargets) -> bool:
+    """The hands lean on the support from the first steps along it to the last ones.
+
+    Every side with a surface gets its hand on it within ``FIRST_GRASP_LANDING`` landings
+    of the pelvis coming up to the surface's start (0.3 m before it) and, from the first
+    grasp to the last three landings, at most ``FREE_LANDINGS`` landings find neither hand
+    on a surface (a gap between two tables, a re-grasp).
+    """
+    lands = _landings(d)
+    first = len(lands)
+    for i, side in ((0, 1), (1, -1)):
+        x0 = [s.x0 for s in d.hallway.surfaces if s.side == side]
+        if not x0:
+            continue
+        held = d.contact[:, i]
+        if not held.any():
+            return False
+        before = int((d.root_pos[lands, 0] < min(x0) - 0.3).sum())
+        k = int((lands <= np.argmax(held)).sum())
+        if k > before + FIRST_GRASP_LANDING:
+            return False
+        first = min(first, k)
+    held = d.contact[lands[first:-3], :2].any(axis=1)
+    return first < len(lands) and int((~held).sum()) <= FREE_LANDINGS
+
+
+def _supported_walk(rng, body, name, rate_hz, length) -> DemoTargets:
+    """One walk whose tables and rails lie where the demonstrator's hands reach them.
+
+    As in the paper's recordings the demonstrator leans on the support from the first
+    steps on. The demonstrator's style (stride, timing, crouch, ...) is drawn once; the
+    hallway's surfaces (height, distance from the path, extent) are redrawn until the hands
+    reach them from the first steps along them (``BodyModel.reachable`` through
+    ``generate_walk``, see ``_fits``), or
+    the best of ``MAX_HALLWAY_DRAWS`` draws (most hand frames) is kept.
+    """
+    style_seed = int(rng.integers(2**62))
+    best, best_frames = None, -1
+    for _ in range(MAX_HALLWAY_DRAWS):
+        hallway = random_hallway(rng, length)
+        d = generate_walk(np.random.default_rng(style_seed), hallway, body, name, rate_hz)
+        if _fits(d):
+            return d
+        frames = int(d.contact[:, :2].any(axis=1).sum())
+        if frames > best_frames:
+            best, best_frames = d, frames
+    return best
 
 
 def retarget(robot, demos: list[DemoTargets]) -> list[Motion]:

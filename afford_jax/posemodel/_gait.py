@@ -135,7 +135,7 @@ def generate_walk(
     # Phase boundaries lie on the frame grid; a tolerance keeps rounding from labelling the
     # landing frame (foot down, at rest) or the lift-off frame as swinging.
     eps = 1e-6 * dt
-    swings = []  # (foot, swing frames, lift profile sin(pi s)) for the final foot heights
+    swings = []  # (foot, swing frames, lift profile) for the final foot heights
     for foot, t0, xa, xb, ya, yb in steps:
         after = times >= t0 + t_single - eps
         during = (times > t0 + eps) & ~after
@@ -144,7 +144,9 @@ def generate_walk(
         ee[during, foot, 0] = xa + (xb - xa) * m[during]
         ee[during, foot, 1] = ya + (yb - ya) * m[during]
         ee[during, foot, 2] = foot_z[foot - LF] + lift * np.sin(np.pi * s[during])
-        swings.append((foot, during, np.sin(np.pi * s[during])))
+        # Lift profile sqrt(sin(pi s)): the foot clears the floor from the first swing frame
+        # even where a crouch leaves only a few centimetres of lift.
+        swings.append((foot, during, np.sqrt(np.sin(np.pi * s[during]))))
         ee[after, foot, :2] = [xb, yb]
         contact[during, foot] = False
 
@@ -170,7 +172,8 @@ def generate_walk(
     root[:, 2] = base_z
 
     # Hand supports: planned first, because the demonstrator crouches to reach a surface.
-    walk_window = (t_stand0 + t_settle + 0.2, t_walk_end - 0.3)
+    # Grasps from the first steps to the last one (the closing step lets go).
+    walk_window = (t_stand0 + t_settle + 0.2, t_walk_end)
     lands = {f: [] for f in (LF, RF)}  # first contact frame after each swing, per foot
     lifts = {f: [] for f in (LF, RF)}  # first swing frame, per foot
     for foot, t0, *_ in steps:

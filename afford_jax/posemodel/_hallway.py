@@ -61,28 +61,28 @@ class Hallway:
 
 
 def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hallway:
-    """A hallway 3-6 m long with long runs of tables or rails on one or both sides.
+    """A hallway 3-6 m long lined with tables or rails on one or both sides.
 
-    Most hallways have support: both sides with probability 0.45, one side (left or
-    right alike) with 0.4, none with 0.15 (plain walks). A side holds one or two runs.
+    As in the paper's demonstrations, every walk has support: both sides with probability
+    0.5, one side (left or right alike) with 0.5. A side's support begins right after the
+    start stance (0-0.4 m along the path) and runs to 0.3-0.6 m before the end, as one run
+    or (probability 0.25) two runs with a short gap, so walking without a hand on a surface
+    happens only at the very start and end.
     """
     length = float(rng.uniform(3.0, 6.0)) if length is None else float(length)
     u = float(rng.uniform())
-    sides = (1, -1) if u < 0.45 else (1,) if u < 0.65 else (-1,) if u < 0.85 else ()
+    sides = (1, -1) if u < 0.5 else (1,) if u < 0.75 else (-1,)
     surfaces: list[Surface] = []
     for side in sides:
-        n = int(rng.choice([1, 2], p=[0.7, 0.3]))
-        # Keep the neutral stances at both ends free of surfaces.
-        cursor = 0.6
-        for _ in range(n):
-            if cursor > length - 1.4:
-                break
+        x0 = float(rng.uniform(0.0, 0.4))
+        x_end = length - float(rng.uniform(0.3, 0.6))
+        bounds = [(x0, x_end)]
+        if rng.uniform() < 0.25 and x_end - x0 > 2.4:
+            cut = float(rng.uniform(x0 + 1.0, x_end - 1.2))
+            gap = float(rng.uniform(0.15, 0.35))
+            bounds = [(x0, cut), (cut + gap, x_end)]
+        for a, b in bounds:
             kind = "rail" if rng.uniform() < 0.3 else "table"
-            x0 = cursor + float(rng.uniform(0.0, 0.3))
-            run = float(rng.uniform(2.0, 5.0)) if kind == "table" else float(rng.uniform(2.5, 5.0))
-            x1 = min(x0 + run, length - 0.5)
-            if x1 - x0 < 0.6:
-                break
             edge = float(rng.uniform(0.3, 0.5))
             if kind == "table":
                 z = float(rng.uniform(0.65, 0.95))
@@ -91,8 +91,7 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
                 z = float(rng.uniform(0.8, 0.95))
                 depth = RAIL_WIDTH
             y_near, y_far = side * edge, side * (edge + depth)
-            surfaces.append(Surface(kind, x0, x1, min(y_near, y_far), max(y_near, y_far), z))
-            cursor = x1 + float(rng.uniform(0.2, 0.5))
+            surfaces.append(Surface(kind, a, b, min(y_near, y_far), max(y_near, y_far), z))
     return Hallway(length, tuple(surfaces))
 
 
