@@ -138,9 +138,11 @@ def test_scenario_1b_never_uses_hands(plans_2m):
     strict=True,
     reason="the synthetic corpus makes plain walking more probable than hand-supported stepping",
 )
-def test_hand_contacts_appear_where_tables_are(plans_2m):
-    # Scenario 1a: a table along one side within the first metres; the plan uses it.
-    _, _, plan = plans_2m["scenario_1a"]
+@pytest.mark.parametrize("name", ["scenario_1a", "scenario_3", "scenario_4"])
+def test_hand_contacts_appear_where_tables_are(name, plans_2m):
+    # Tables within reach along the first metres: the plan leans on them (test_plan_properties
+    # checks that every hand contact lies on a table top).
+    _, _, plan = plans_2m[name]
     assert any(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts)
 
 
