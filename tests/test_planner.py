@@ -134,10 +134,6 @@ def test_scenario_1b_never_uses_hands(plans_2m):
     assert not any(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the synthetic corpus makes plain walking more probable than hand-supported stepping",
-)
 @pytest.mark.parametrize("name", ["scenario_1a", "scenario_3", "scenario_4"])
 def test_hand_contacts_appear_where_tables_are(name, plans_2m):
     # Tables within reach along the first metres: the plan leans on them (test_plan_properties
