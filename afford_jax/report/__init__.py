@@ -1,0 +1,5 @@
+"""Reports users run: the paper's Table I reproduced beside its figures."""
+
+from afford_jax.report._table1 import PAPER_TABLE1, table1, to_markdown, write_table1
+
+__all__ = ["PAPER_TABLE1", "table1", "to_markdown", "write_table1"]
