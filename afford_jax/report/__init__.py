@@ -1,6 +1,16 @@
 """Reports users run: the paper's Table I reproduced beside its figures, and plan figures."""
 
 from afford_jax.report._show import interactive_plan, plot_plan
+from afford_jax.report._sweep import heatmaps, sweep
 from afford_jax.report._table1 import PAPER_TABLE1, table1, to_markdown, write_table1
 
-__all__ = ["PAPER_TABLE1", "interactive_plan", "plot_plan", "table1", "to_markdown", "write_table1"]
+__all__ = [
+    "PAPER_TABLE1",
+    "heatmaps",
+    "interactive_plan",
+    "plot_plan",
+    "sweep",
+    "table1",
+    "to_markdown",
+    "write_table1",
+]

@@ -1,0 +1,163 @@
+"""Parameter sweeps: grids over planner parameters x scenarios x distances, as a tidy table.
+
+Each cell (one parameter combination, scenario and distance) is one row of
+``sweep.csv``; rows are appended as cells finish, so a killed sweep continues
+where it stopped (cells already in the file are not planned again). Parameters
+that a sweep varies are host-side (prune_thresh, prune_period) or traced in the
+kernels (max_cand_dist, IK tolerance), so the cells of one scene share compiled
+kernels; ``frontier`` and ``lam`` change shapes or the support cloud and compile
+once per value.
+"""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import math
+from pathlib import Path
+
+from afford_jax.planner import PlannerParams, plan_in, scenario_environment
+from afford_jax.planner._api import _cell_size
+from afford_jax.scene import load_scenario
+
+RESULT_COLUMNS = (
+    "found",
+    "reason",
+    "log10_prob",
+    "poses",
+    "hand_contacts",
+    "iterations",
+    "validations",
+    "expansion_ms",
+    "planning_s",
+    "compile_s",
+)
+
+
+def _key(row: dict, names: list[str]) -> tuple:
+    return tuple(str(row[n]) for n in names)
+
+
+def sweep(
+    grid: dict[str, list],
+    scenarios: list[str],
+    distances: list[float] | None = None,
+    out_dir: str | Path | None = None,
+    seed: int = 0,
+    progress: bool = False,
+    base: PlannerParams | None = None,
+):
+    """Plan every cell of ``grid`` (PlannerParams field -> values) x scenarios x distances.
+
+    Returns the rows (dicts); with ``out_dir`` they are appended to ``out_dir/sweep.csv`` and
+    cells already there are skipped (resume).
+    """
+    base = base or PlannerParams()
+    fields = list(grid)
+    base.replace(
+        **{f: grid[f][0] for f in fields}
+    )  # unknown or invalid names fail before any planning
+    key_names = ["scenario", "distance_m", *fields]
+    path = None
+    done: dict[tuple, dict] = {}
+    if out_dir is not None:
+        path = Path(out_dir) / "sweep.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if path.exists():
+            with path.open() as f:
+                for row in csv.DictReader(f):
+                    done[_key(row, key_names)] = row
+    cells = []
+    for name in scenarios:
+        sc = load_scenario(name)
+        for d in sc.distances if distances is None else distances:
+            for values in itertools.product(*(grid[f] for f in fields)):
+                cells.append((name, sc, float(d), dict(zip(fields, values, strict=True))))
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(cells), desc="sweep", unit="cell")
+    rows, writer, handle = [], None, None
+    try:
+        for name, sc, d, values in cells:
+            row = {"scenario": name, "distance_m": d, **values}
+            key = _key(row, key_names)
+            if key in done:
+                rows.append(done[key])
+            else:
+                params = base.replace(**values)
+                env = scenario_environment(name, seed, params.lam, _cell_size(params))
+                plan = plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
+                s = plan.stats
+                row.update(
+                    found=plan.found,
+                    reason=plan.reason,
+                    log10_prob=plan.log10_prob,
+                    poses=len(plan.poses),
+                    hand_contacts=sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
+                    iterations=s.get("iterations"),
+                    validations=s.get("validations"),
+                    expansion_ms=s.get("expansion_ms_mean"),
+                    planning_s=s.get("planning_s"),
+                    compile_s=s.get("compile_s"),
+                )
+                rows.append(row)
+                if path is not None:
+                    if writer is None:
+                        new = not path.exists() or path.stat().st_size == 0
+                        handle = path.open("a", newline="")
+                        writer = csv.DictWriter(handle, fieldnames=[*key_names, *RESULT_COLUMNS])
+                        if new:
+                            writer.writeheader()
+                    writer.writerow(row)
+                    handle.flush()  # a killed sweep keeps every finished cell
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if handle is not None:
+            handle.close()
+        if bar is not None:
+            bar.close()
+    return rows
+
+
+def heatmaps(rows: list[dict], x: str, y: str, out_dir: str | Path) -> list[Path]:
+    """Heatmaps of mean planning time and found rate over the (x, y) grid, as PNGs."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    xs = sorted({float(r[x]) for r in rows})
+    ys = sorted({float(r[y]) for r in rows})
+    out = []
+    for metric, title in (("planning_s", "mean planning time [s]"), ("found", "found rate")):
+        m = np.full((len(ys), len(xs)), np.nan)
+        for i, yv in enumerate(ys):
+            for j, xv in enumerate(xs):
+                cell = [r for r in rows if float(r[x]) == xv and float(r[y]) == yv]
+                vals = [
+                    float(str(r[metric]) == "True") if metric == "found" else float(r[metric])
+                    for r in cell
+                ]
+                if vals:
+                    m[i, j] = float(np.mean(vals))
+        fig, ax = plt.subplots(figsize=(1.2 * len(xs) + 3, 0.8 * len(ys) + 2))
+        im = ax.imshow(m, origin="lower", cmap="viridis", aspect="auto")
+        ax.set_xticks(range(len(xs)), [f"{v:g}" for v in xs])
+        ax.set_yticks(range(len(ys)), [f"{v:g}" for v in ys])
+        ax.set_xlabel(x)
+        ax.set_ylabel(y)
+        for i in range(len(ys)):
+            for j in range(len(xs)):
+                ax.text(j, i, f"{m[i, j]:.2g}", ha="center", va="center", color="w", fontsize=8)
+        fig.colorbar(im, ax=ax, label=title)
+        ax.set_title(title)
+        fig.tight_layout()
+        p = Path(out_dir) / f"heatmap_{metric}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        out.append(p)
+    return out

@@ -1,0 +1,65 @@
+"""``afford-jax sweep``: a tidy table per cell, no recompilation across cells, resumable."""
+
+import csv
+
+import afford_jax.report._sweep as sweep_mod
+from afford_jax.cli import main
+from afford_jax.planner import compile_count
+from afford_jax.report import sweep
+
+GRID = {"prune_thresh": [0.2, 0.4], "prune_period": [5, 10], "max_cand_dist": [0.2, 0.25]}
+
+
+def test_sweep_does_not_recompile_per_cell_and_resumes(tmp_path, monkeypatch):
+    calls = []
+    real = sweep_mod.plan_in
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_mod, "plan_in", counting)
+    sweep(
+        {k: v[:1] for k, v in GRID.items()}, ["scenario_1b"], [1.0]
+    )  # compiles this scene's kernels
+    before = compile_count()
+    rows = sweep(GRID, ["scenario_1b"], [1.0], out_dir=tmp_path)
+    assert compile_count() == before  # prune parameters are host-side, max_cand_dist is traced
+    assert len(rows) == 8 and all(r["found"] for r in rows)
+    table = list(csv.DictReader((tmp_path / "sweep.csv").open()))
+    assert len(table) == 8
+    assert {(r["prune_thresh"], r["prune_period"], r["max_cand_dist"]) for r in table} == {
+        (str(a), str(b), str(c))
+        for a in GRID["prune_thresh"]
+        for b in GRID["prune_period"]
+        for c in GRID["max_cand_dist"]
+    }
+    n = len(calls)
+    again = sweep(GRID, ["scenario_1b"], [1.0], out_dir=tmp_path)  # resumed: nothing left to plan
+    assert len(calls) == n and len(again) == 8
+    assert len(list(csv.DictReader((tmp_path / "sweep.csv").open()))) == 8
+
+
+def test_sweep_cli_writes_heatmaps(tmp_path):
+    code = main(
+        [
+            "sweep",
+            "--scenarios",
+            "scenario_1b",
+            "--distances",
+            "1",
+            "--prune-thresh",
+            "0.2,0.4",
+            "--prune-period",
+            "5,10",
+            "--out",
+            str(tmp_path),
+        ]
+    )
+    assert code == 0
+    assert (tmp_path / "heatmap_planning_s.png").stat().st_size > 5000
+
+
+def test_sweep_rejects_bad_values(tmp_path, capsys):
+    assert main(["sweep", "--prune-period", "0", "--out", str(tmp_path)]) == 2
+    assert "prune_period" in capsys.readouterr().err
