@@ -126,6 +126,21 @@ class _Nodes:
         return len(self.pose) - 1
 
 
+def _stop_reason(
+    heap: list, iterations: int, params: PlannerParams, elapsed_s: float
+) -> str | None:
+    """Why the search must end without a plan (an empty heap or a cap), or None."""
+    if not heap:
+        return "search space exhausted: no valid pose sequence reaches the goal"
+    if iterations >= params.max_iterations:
+        return f"iteration cap reached ({params.max_iterations})"
+    if len(heap) > params.max_heap:
+        return f"heap cap reached ({params.max_heap} active paths)"
+    if elapsed_s > params.max_time_s:
+        return f"wall-time cap reached ({params.max_time_s} s)"
+    return None
+
+
 def _validate_task(task: Task, params: PlannerParams) -> None:
     if not (math.isfinite(task.distance) and task.distance > 0):
         raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
@@ -205,42 +220,9 @@ def plan_path(
     extractions = 0
     while True:
         t_host = time.perf_counter()
-        if not heap:
-            return finish(
-                False,
-                "search space exhausted: no valid pose sequence reaches the goal",
-                None,
-                nodes,
-                kernel_s,
-                host_s,
-            )
-        if stats["iterations"] >= params.max_iterations:
-            return finish(
-                False,
-                f"iteration cap reached ({params.max_iterations})",
-                None,
-                nodes,
-                kernel_s,
-                host_s,
-            )
-        if len(heap) > params.max_heap:
-            return finish(
-                False,
-                f"heap cap reached ({params.max_heap} active paths)",
-                None,
-                nodes,
-                kernel_s,
-                host_s,
-            )
-        if time.perf_counter() - t_begin > params.max_time_s:
-            return finish(
-                False,
-                f"wall-time cap reached ({params.max_time_s} s)",
-                None,
-                nodes,
-                kernel_s,
-                host_s,
-            )
+        reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
+        if reason is not None:
+            return finish(False, reason, None, nodes, kernel_s, host_s)
         extractions += 1
         frontier = [heapq.heappop(heap)[1] for _ in range(min(k, len(heap)))]
         stats["iterations"] += len(frontier)
