@@ -2,6 +2,8 @@
 
 import csv
 
+import pytest
+
 import afford_jax.report._sweep as sweep_mod
 from afford_jax.cli import main
 from afford_jax.planner import compile_count
@@ -63,3 +65,31 @@ def test_sweep_cli_writes_heatmaps(tmp_path):
 def test_sweep_rejects_bad_values(tmp_path, capsys):
     assert main(["sweep", "--prune-period", "0", "--out", str(tmp_path)]) == 2
     assert "prune_period" in capsys.readouterr().err
+
+
+def test_ray_backend_gives_the_local_table(tmp_path):
+    ray = pytest.importorskip("ray")  # the optional extra: pip install 'afford-jax[ray]'
+    grid = {"prune_thresh": [0.2, 0.4], "prune_period": [10]}
+    local = sweep(grid, ["scenario_1b"], [1.0])
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = sweep(grid, ["scenario_1b"], [1.0], out_dir=tmp_path, backend="ray")
+    finally:
+        ray.shutdown()
+    same = (
+        "scenario",
+        "distance_m",
+        "prune_thresh",
+        "found",
+        "poses",
+        "iterations",
+        "validations",
+        "log10_prob",
+    )
+    assert [{k: r[k] for k in same} for r in remote] == [{k: r[k] for k in same} for r in local]
+    assert len(list(csv.DictReader((tmp_path / "sweep.csv").open()))) == 2
+
+
+def test_unknown_backend_is_an_error():
+    with pytest.raises(ValueError, match="backend"):
+        sweep({"prune_period": [10]}, ["scenario_1b"], [1.0], backend="spark")

@@ -33,7 +33,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--out", required=True, help="folder for sweep.csv (resumed if present) and heatmaps"
     )
-    p.add_argument("--backend", choices=["local"], default="local", help="where cells run")
+    p.add_argument(
+        "--backend",
+        choices=["local", "ray"],
+        default="local",
+        help="where cells run: here, or as Ray tasks (pip install afford-jax[ray])",
+    )
+    p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
     p.add_argument("--seed", type=int, default=0)
 
 
@@ -46,7 +52,21 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"--{flag.replace('_', '-')}: {exc}") from None
     scenarios = [s for s in args.scenarios.split(",") if s]
     distances = [float(d) for d in args.distances.split(",") if d]
-    rows = sweep(grid, scenarios, distances, out_dir=args.out, seed=args.seed, progress=True)
+    if args.backend == "ray":
+        try:
+            import ray  # noqa: F401
+        except ImportError:
+            raise ValueError("--backend ray needs Ray: pip install 'afford-jax[ray]'") from None
+    rows = sweep(
+        grid,
+        scenarios,
+        distances,
+        out_dir=args.out,
+        seed=args.seed,
+        progress=True,
+        backend=args.backend,
+        address=args.address,
+    )
     found = sum(str(r["found"]) == "True" for r in rows)
     print(f"{len(rows)} cells, {found} found; wrote {args.out}/sweep.csv")
     for p in heatmaps(rows, "prune_period", "prune_thresh", args.out):

@@ -38,6 +38,44 @@ def _key(row: dict, names: list[str]) -> tuple:
     return tuple(str(row[n]) for n in names)
 
 
+def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -> dict:
+    """Plan one cell; a plain function of picklable arguments, so a Ray worker can run it too."""
+    params = PlannerParams(**base).replace(**values)
+    sc = load_scenario(name)
+    env = scenario_environment(name, seed, params.lam, _cell_size(params))
+    plan = plan_in(env, sc.start, math.radians(sc.heading_deg), distance, params)
+    s = plan.stats
+    return {
+        "scenario": name,
+        "distance_m": distance,
+        **values,
+        "found": plan.found,
+        "reason": plan.reason,
+        "log10_prob": plan.log10_prob,
+        "poses": len(plan.poses),
+        "hand_contacts": sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
+        "iterations": s.get("iterations"),
+        "validations": s.get("validations"),
+        "expansion_ms": s.get("expansion_ms_mean"),
+        "planning_s": s.get("planning_s"),
+        "compile_s": s.get("compile_s"),
+    }
+
+
+def _ray_results(todo: list, seed: int, base: dict, address: str | None):
+    """Yield (position, row) as Ray finishes the cells; starts a local Ray without ``address``."""
+    import ray
+
+    if not ray.is_initialized():
+        ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    remote = ray.remote(plan_cell)
+    pending = {remote.remote(name, d, values, seed, base): i for i, (name, _, d, values) in todo}
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        for ref in done:
+            yield pending.pop(ref), ray.get(ref)
+
+
 def sweep(
     grid: dict[str, list],
     scenarios: list[str],
@@ -46,12 +84,18 @@ def sweep(
     seed: int = 0,
     progress: bool = False,
     base: PlannerParams | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ):
     """Plan every cell of ``grid`` (PlannerParams field -> values) x scenarios x distances.
 
-    Returns the rows (dicts); with ``out_dir`` they are appended to ``out_dir/sweep.csv`` and
-    cells already there are skipped (resume).
+    Returns the rows (dicts) in cell order; with ``out_dir`` they are appended to
+    ``out_dir/sweep.csv`` as they finish and cells already there are skipped (resume).
+    ``backend="ray"`` runs the cells as Ray tasks (on the cluster at ``address``, or a local
+    Ray started here); the default ``"local"`` needs no Ray.
     """
+    if backend not in ("local", "ray"):
+        raise ValueError(f"unknown sweep backend {backend!r}; available: local, ray")
     base = base or PlannerParams()
     fields = list(grid)
     base.replace(
@@ -78,40 +122,36 @@ def sweep(
         from tqdm import tqdm
 
         bar = tqdm(total=len(cells), desc="sweep", unit="cell")
-    rows, writer, handle = [], None, None
+    rows: list[dict | None] = [None] * len(cells)
+    todo = []
+    for i, (name, sc, d, values) in enumerate(cells):
+        key = _key({"scenario": name, "distance_m": d, **values}, key_names)
+        if key in done:
+            rows[i] = done[key]
+        else:
+            todo.append((i, (name, sc, d, values)))
+    if bar is not None:
+        bar.update(len(cells) - len(todo))
+    base_dict = base.to_dict()
+    if backend == "ray":
+        results = _ray_results([(i, c) for i, c in todo], seed, base_dict, address)
+    else:
+        results = (
+            (i, plan_cell(name, d, values, seed, base_dict)) for i, (name, _, d, values) in todo
+        )
+    writer, handle = None, None
     try:
-        for name, sc, d, values in cells:
-            row = {"scenario": name, "distance_m": d, **values}
-            key = _key(row, key_names)
-            if key in done:
-                rows.append(done[key])
-            else:
-                params = base.replace(**values)
-                env = scenario_environment(name, seed, params.lam, _cell_size(params))
-                plan = plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
-                s = plan.stats
-                row.update(
-                    found=plan.found,
-                    reason=plan.reason,
-                    log10_prob=plan.log10_prob,
-                    poses=len(plan.poses),
-                    hand_contacts=sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
-                    iterations=s.get("iterations"),
-                    validations=s.get("validations"),
-                    expansion_ms=s.get("expansion_ms_mean"),
-                    planning_s=s.get("planning_s"),
-                    compile_s=s.get("compile_s"),
-                )
-                rows.append(row)
-                if path is not None:
-                    if writer is None:
-                        new = not path.exists() or path.stat().st_size == 0
-                        handle = path.open("a", newline="")
-                        writer = csv.DictWriter(handle, fieldnames=[*key_names, *RESULT_COLUMNS])
-                        if new:
-                            writer.writeheader()
-                    writer.writerow(row)
-                    handle.flush()  # a killed sweep keeps every finished cell
+        for i, row in results:
+            rows[i] = row
+            if path is not None:
+                if writer is None:
+                    new = not path.exists() or path.stat().st_size == 0
+                    handle = path.open("a", newline="")
+                    writer = csv.DictWriter(handle, fieldnames=[*key_names, *RESULT_COLUMNS])
+                    if new:
+                        writer.writeheader()
+                writer.writerow(row)
+                handle.flush()  # a killed sweep keeps every finished cell
             if bar is not None:
                 bar.update(1)
     finally:
