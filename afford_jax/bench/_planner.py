@@ -3,7 +3,8 @@
 Records, one per configuration (scenario x distance):
 ``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
 ``same_plan``, and impl ``reference``), ``plan_frontier`` (frontier of
-``FRONTIER`` paths), both warm (kernels compiled beforehand), and one
+``FRONTIER`` paths), both warm (kernels compiled beforehand); then one ``sweep``
+record (plans per second of a warm sweep over the 2 m configurations) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
 default scenario end to end, capture and compilation included.
 """
@@ -69,6 +70,27 @@ def _first_plan_s() -> float:
     return time.perf_counter() - t0
 
 
+def _sweep_record(params: PlannerParams) -> dict:
+    """Plans per second of a warm sweep over the 2 m configurations (issue target: >= 20)."""
+    from afford_jax.report import sweep
+
+    grid = {"frontier": [params.frontier]}
+    sweep(grid, list(SCENARIO_NAMES), [2.0])  # compiles
+    t0 = time.perf_counter()
+    rows = sweep(grid, list(SCENARIO_NAMES), [2.0])
+    run_s = time.perf_counter() - t0
+    return {
+        "benchmark": "sweep",
+        "impl": "afford_jax",
+        "batch": len(rows),
+        "per_s": len(rows) / run_s,
+        "success": sum(bool(r["found"]) for r in rows) / len(rows),
+        "compile_s": None,
+        "run_s": run_s,
+        "frontier": params.frontier,
+    }
+
+
 def run(quick: bool) -> list[dict]:
     out: list[dict] = []
     exact, beam = PlannerParams(), PlannerParams(frontier=FRONTIER)
@@ -98,6 +120,7 @@ def run(quick: bool) -> list[dict]:
         warm = plan_in(env, sc.start, heading, d, beam)
         out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER))
     if not quick:
+        out.append(_sweep_record(beam))
         s = _first_plan_s()
         out.append(
             {
