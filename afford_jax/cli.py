@@ -14,11 +14,23 @@ import sys
 # verb -> (module, one-line help). Modules are imported only when their verb runs.
 VERBS: dict[str, tuple[str, str]] = {
     "plan": ("afford_jax.planner._cli", "plan a pose sequence for a scenario or any point cloud"),
-    "show": ("afford_jax.report._cli_show", "a plan as a figure: poses, contacts (red), support (green), scene (grey)"),
-    "sweep": ("afford_jax.report._cli_sweep", "parameter grids x scenarios x distances as a tidy, resumable table"),
-    "table1": ("afford_jax.report._cli", "the paper's Table I: every scenario and distance, ours beside the paper's"),
+    "show": (
+        "afford_jax.report._cli_show",
+        "a plan as a figure: poses, contacts (red), support (green), scene (grey)",
+    ),
+    "sweep": (
+        "afford_jax.report._cli_sweep",
+        "parameter grids x scenarios x distances as a tidy, resumable table",
+    ),
+    "table1": (
+        "afford_jax.report._cli",
+        "the paper's Table I: every scenario and distance, ours beside the paper's",
+    ),
     "bench": ("afford_jax.bench", "throughput benchmarks, side by side with baselines"),
-    "poses": ("afford_jax.posemodel._cli", "regenerate the pose vocabulary, demonstration corpus and models shipped in posemodel/data"),
+    "poses": (
+        "afford_jax.posemodel._cli",
+        "regenerate the pose vocabulary, demonstration corpus and models shipped in posemodel/data",
+    ),
     "train": ("afford_jax.ngram._cli", "train an n-gram pose-transition model (ARPA)"),
     "robot": ("afford_jax.robot._cli", "kinematics demo: load a robot, FK and batched IK"),
 }

@@ -56,7 +56,7 @@ def _record(bench, impl, name, d, plan, batch=1, **extra):
         "validations_per_s": s.get("validations", 0) / max(run_s, 1e-9),
         "expansion_ms_mean": s.get("expansion_ms_mean"),
         "host_ms_per_iter": s.get("host_ms_per_iter"),
-        "hand_contacts": sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
+        "hand_contacts": plan.hand_contacts,
         **extra,
     }
 

@@ -73,8 +73,7 @@ def main(args: argparse.Namespace) -> int:
     if plan.found:
         print(f"plan found: {len(plan.poses)} poses, log10 P = {plan.log10_prob:.3f}")
         print("  " + " ".join(plan.names))
-        hands = sum(1 for p in plan.poses for ee in p.contacts if ee in ("LH", "RH"))
-        print(f"  hand contacts: {hands}")
+        print(f"  hand contacts: {plan.hand_contacts}")
     else:
         print(f"no plan: {plan.reason}")
     print(

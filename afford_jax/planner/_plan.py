@@ -68,6 +68,11 @@ class Plan:
     def names(self) -> list[str]:
         return [p.name for p in self.poses]
 
+    @property
+    def hand_contacts(self) -> int:
+        """Number of hand contacts (LH or RH) over all poses of the plan."""
+        return sum(ee in ("LH", "RH") for p in self.poses for ee in p.contacts)
+
     def to_json(self) -> dict[str, Any]:
         robot = self.model.robot
         return {

@@ -53,7 +53,7 @@ def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -
         "reason": plan.reason,
         "log10_prob": plan.log10_prob,
         "poses": len(plan.poses),
-        "hand_contacts": sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
+        "hand_contacts": plan.hand_contacts,
         "iterations": s.get("iterations"),
         "validations": s.get("validations"),
         "expansion_ms": s.get("expansion_ms_mean"),

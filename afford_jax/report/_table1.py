@@ -119,7 +119,7 @@ def table1(
             "validations": s["validations"],
             "expansion_ms": s["expansion_ms_mean"],
             "planning_s": s["planning_s"],
-            "hand_contacts": sum(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts),
+            "hand_contacts": plan.hand_contacts,
         }
         paper = PAPER_TABLE1.get(name)
         if paper is not None:
