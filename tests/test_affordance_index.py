@@ -113,9 +113,37 @@ def test_capped_cell_capacity_counts_dropped(cloud):
     pts, e, _ = cloud
     full = build_index(pts, e, cell_size=0.25)
     capped = build_index(pts, e, cell_size=0.25, cell_capacity=8)
-    lin = np.asarray(full.cell_index)
-    occupancy = (lin >= 0).sum(1)
+    occupancy = np.diff(np.asarray(full.cell_start))
     assert int(capped.dropped) == int(np.maximum(occupancy - 8, 0).sum()) > 0
+    # the capped index answers over the points it kept
+    kept = np.asarray(capped.sorted_index)[: len(pts) - int(capped.dropped)]
+    assert len(np.unique(kept)) == len(kept) and np.all(np.diff(np.asarray(capped.cell_start)) <= 8)
+
+
+def test_dense_cloud_selection_matches_ckdtree():
+    # the bench's density (uniform, ~84 points per ball of radius 0.2, M = 16): the selection past
+    # the capacity decides every query
+    rng = np.random.default_rng(3)
+    pts = rng.uniform([0, 0, 0], [4, 4, 1], (40_000, 3)).astype(np.float32)
+    e = rng.uniform(0, 1, len(pts)).astype(np.float32)
+    q = np.vstack([rng.uniform([0, 0, 0], [4, 4, 1], (600, 3)),
+                   rng.uniform([-0.3, -0.3, -0.3], [4.3, 4.3, 1.3], (100, 3))]).astype(np.float32)  # fmt: skip
+    index = build_index(pts, e, cell_size=0.2)
+    res = radius_query_jit(index, q, 0.2, max_candidates=M)
+    ref = radius_query_ckdtree(pts, e, q, 0.2, max_candidates=M)
+    assert np.median(ref.count) > 4 * M
+    np.testing.assert_array_equal(np.asarray(res.count), ref.count)
+    np.testing.assert_array_equal(np.asarray(res.idx), ref.idx)
+    np.testing.assert_allclose(np.asarray(res.dist), ref.dist, atol=2e-6)
+    np.testing.assert_array_equal(np.asarray(res.expectation), ref.expectation)
+    _check_against_ckdtree(pts, e, q, 0.2, res)
+    # a smaller traced radius over the same index: rows and x-cells the sphere cannot meet are skipped
+    res = jax.jit(lambda i, q, r: radius_query(i, q, r, max_candidates=M))(
+        index, q, jnp.float32(0.13)
+    )
+    ref = radius_query_ckdtree(pts, e, q, 0.13, max_candidates=M)
+    np.testing.assert_array_equal(np.asarray(res.idx), ref.idx)
+    np.testing.assert_array_equal(np.asarray(res.count), ref.count)
 
 
 def test_bad_input_and_nan_queries(cloud):

@@ -1,23 +1,29 @@
 """Uniform-grid spatial index of the support point cloud, and radius queries usable inside kernels.
 
-:func:`build_index` (host, once per scene) bins the points into cubic cells of
-``cell_size`` over their bounding box and stores a dense table of
-``(n_cells + 1, cell_capacity)`` slots (point coordinates, indices, -1 pad; the
-extra last cell is always empty and stands for "outside the grid"). The
-capacity is the largest cell's occupancy bucketed to a power of two, so nothing
-is dropped unless the caller caps it (``cell_capacity=``); dropped points (the
-highest indices of an over-full cell) are counted in ``index.dropped``.
+:func:`build_index` (host, once per scene) bins the points into cells of
+``cell_size`` in y and z and ``cell_size / 4`` in x over their bounding box
+and sorts them by cell (z, y, x; x fastest; within a cell by point index):
+a compressed table of the sorted coordinates (``(3, N + L)``, structure of
+arrays), their point indices and each cell's start offset. The cells of one
+(y, z) row that meet ``[qx - r, qx + r]`` are then one contiguous range of
+the sorted points, at most ``L`` long (``L``, the longest window of 9 x-cells
+over the grid, rounded up to a multiple of 8, is computed at build time).
+Nothing is dropped unless the caller caps the occupancy of a cell
+(``cell_capacity=``); dropped points (the highest indices of an over-full
+cell) are counted in ``index.dropped``.
 
 :func:`radius_query` is a pure jittable function (callable inside another
-``jax.jit``): each query gathers the 3 x 3 x 3 cells around it (``reach = 1``),
-computes squared distances, masks by ``radius`` and keeps the ``M`` nearest
-with ``lax.top_k``; batches above 256 queries run in chunks of 256. ``count`` is the true number of points within ``radius``;
-past the capacity ``M`` the ``M`` nearest are returned, sorted by (distance,
-point index): the 2M nearest by ``top_k`` are re-sorted by (distance, index),
-so ties are exact unless more than M + 1 points share the M-th distance.
-``radius`` is traced; a radius above ``reach * cell_size`` cannot be answered
-by the static neighbourhood: the host wrapper raises, and a traced one is
-clamped to ``reach * cell_size`` (documented, never silent on the host).
+``jax.jit``): each query slices the 3 x 3 (y, z) neighbour rows around it
+(``reach = 1``) as 9 contiguous ranges of ``L`` points (rows that cannot meet
+the sphere are empty), computes squared distances, masks by ``radius`` and
+keeps the ``M`` nearest with ``lax.top_k``; batches above 256 queries run in
+chunks of 256. ``count`` is the true number of points within ``radius``; past
+the capacity ``M`` the ``M`` nearest are returned, sorted by (distance, point
+index): the 2M nearest by ``top_k`` are re-sorted by (distance, index), so ties
+are exact unless more than M + 1 points share the M-th distance. ``radius`` is
+traced; a radius above ``reach * cell_size`` cannot be answered by the static
+neighbourhood: the host wrapper raises, and a traced one is clamped to
+``reach * cell_size`` (documented, never silent on the host).
 """
 
 from __future__ import annotations
@@ -30,32 +36,37 @@ import jax_dataclasses as jdc
 import numpy as np
 from jax import Array
 
-from afford_jax.affordance._geometry import next_pow2
-
 # Coordinates of padded slots: far from any query, finite so squared distances stay finite.
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
 # Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
 _CHUNK = 256
+# x-cells per cell_size: a row's range then covers [qx - r, qx + r] plus at most one x-cell.
+_X_SPLIT = 4
+_WINDOW = 2 * _X_SPLIT + 1  # x-cells that [qx - r, qx + r] can meet, r <= cell_size
+# (dy, dz) of the 9 neighbour rows.
+_ROWS = np.array([(dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int32)
 
 
 @jdc.pytree_dataclass
 class GridIndex:
-    """Uniform grid over a point cloud with a fixed number of slots per cell."""
+    """Points sorted by grid cell (compressed rows), with each cell's start offset."""
 
     points: Array
     """The indexed points, input order. Shape: (N, 3)."""
     expectation: Array
     """E(Theta_Support) of each point. Shape: (N,)."""
-    cell_points: Array
-    """Coordinates per cell slot (1e9 in padded slots). Shape: (n_cells + 1, cap, 3)."""
-    cell_index: Array
-    """Point index per cell slot, -1 pad. Shape: (n_cells + 1, cap)."""
+    sorted_points: Array
+    """Coordinates in cell order, x/y/z rows, then ``row_len`` pad columns of 1e9. Shape: (3, K + L)."""
+    sorted_index: Array
+    """Point index of each sorted slot, -1 pad. Shape: (K + L,)."""
+    cell_start: Array
+    """Offset of each cell's first point in the sorted order; the last entry is K. Shape: (n_cells + 1,)."""
     origin: Array
     """Lower corner of cell (0, 0, 0). Shape: (3,)."""
     cell_size: Array
-    """Edge length of a cell, m. Shape: ()."""
+    """Edge length of a cell in y and z (x: cell_size / 4), m. Shape: ()."""
     dims: Array
     """Cells along x, y, z. Shape: (3,)."""
     dropped: Array
@@ -63,15 +74,17 @@ class GridIndex:
     index_s: Array
     """Host seconds spent building the index (Table I's octree column). Shape: ()."""
     reach: jdc.Static[int] = 1
-    """Neighbourhood half-width in cells (1: 3 x 3 x 3)."""
+    """Neighbourhood half-width in cells (1: 3 x 3 rows in y, z)."""
+    row_len: jdc.Static[int] = 8
+    """L: static length of one row range (the longest window of 9 x-cells, multiple of 8)."""
 
     @property
     def stats(self) -> dict:
-        """Host summary: index_s, cell capacity, cells, dropped points."""
+        """Host summary: index_s, cell capacity (slots per row range), cells, dropped points."""
         return {
             "index_s": float(self.index_s),
-            "cell_capacity": int(self.cell_index.shape[1]),
-            "n_cells": int(self.cell_index.shape[0] - 1),
+            "cell_capacity": int(self.row_len),
+            "n_cells": int(self.cell_start.shape[0] - 1),
             "dropped": int(self.dropped),
             "n_points": int(self.points.shape[0]),
         }
@@ -100,7 +113,11 @@ def build_index(
     *,
     cell_capacity: int | None = None,
 ) -> GridIndex:
-    """Bin ``points (N, 3)`` into a :class:`GridIndex` with cells of ``cell_size`` (>= the query radius)."""
+    """Sort ``points (N, 3)`` into a :class:`GridIndex` with cells of ``cell_size`` (>= the query radius).
+
+    ``cell_capacity`` caps the points kept per cell (``cell_size / 4`` in x,
+    ``cell_size`` in y and z); the rest are counted in ``dropped``.
+    """
     t0 = time.perf_counter()
     pts = np.asarray(points, dtype=np.float32)
     if pts.ndim != 2 or pts.shape[1] != 3:
@@ -127,53 +144,60 @@ def build_index(
 
     origin = pts.min(axis=0) if n else np.zeros(3, np.float32)
     top = pts.max(axis=0) if n else np.zeros(3, np.float32)
-    dims = np.floor((top - origin) / cs).astype(np.int64) + 1
+    step = np.array([cs / _X_SPLIT, cs, cs], np.float32)
+    dims = np.floor((top - origin) / step).astype(np.int64) + 1
     n_cells = int(np.prod(dims))
     if n_cells > _MAX_CELLS:
         raise ValueError(
             f"cell_size {cs} gives {n_cells} cells over the points' box (max {_MAX_CELLS}); use larger cells"
         )
-    cell3 = np.clip(np.floor((pts - origin) / cs).astype(np.int64), 0, dims - 1)
+    cell3 = np.clip(np.floor((pts - origin) / step).astype(np.int64), 0, dims - 1)
     lin = (cell3[:, 2] * dims[1] + cell3[:, 1]) * dims[0] + cell3[:, 0]
     order = np.argsort(lin, kind="stable")  # stable: within a cell, by point index
     lin_sorted = lin[order]
     occupancy = np.bincount(lin, minlength=n_cells)
-    cap = (
-        next_pow2(int(occupancy.max()) if n else 1, 4)
-        if cell_capacity is None
-        else int(cell_capacity)
+    if cell_capacity is not None:
+        starts = np.concatenate([[0], np.cumsum(occupancy)])[:-1]
+        keep = np.arange(n) - starts[lin_sorted] < int(cell_capacity)
+        order, lin_sorted = order[keep], lin_sorted[keep]
+        occupancy = np.minimum(occupancy, int(cell_capacity))
+    kept = len(order)
+    cell_start = np.concatenate([[0], np.cumsum(occupancy)]).astype(np.int64)
+    # Longest run of _WINDOW consecutive x-cells within a (y, z) row: the static range length.
+    row_cum = np.concatenate(
+        [
+            np.zeros((dims[2], dims[1], 1), np.int64),
+            np.cumsum(occupancy.reshape(dims[::-1]), axis=2),
+        ],
+        axis=2,
     )
-    if (n_cells + 1) * cap > _MAX_SLOTS:
+    hi = np.minimum(np.arange(dims[0]) + _WINDOW, dims[0])
+    longest = int((row_cum[..., hi] - row_cum[..., : dims[0]]).max()) if n_cells else 0
+    row_len = max(8, -(-longest // 8) * 8)
+    if kept + row_len > _MAX_SLOTS:
         raise ValueError(
-            f"index table of {n_cells + 1} cells x {cap} slots is too large; "
-            "raise cell_size or cap cell_capacity"
+            f"index of {kept} points is too large; raise cell_size or cap cell_capacity"
         )
-    starts = np.concatenate([[0], np.cumsum(occupancy)])[:-1]
-    rank = np.arange(n) - starts[lin_sorted]
-    keep = rank < cap
-    cell_index = np.full((n_cells + 1, cap), -1, np.int32)
-    cell_index[lin_sorted[keep], rank[keep]] = order[keep]
-    cell_points = np.full((n_cells + 1, cap, 3), _PAD, np.float32)
-    cell_points[lin_sorted[keep], rank[keep]] = pts[order[keep]]
-    dropped = int(n - keep.sum())
+    sorted_points = np.full((3, kept + row_len), _PAD, np.float32)
+    sorted_points[:, :kept] = pts[order].T
+    sorted_index = np.full(kept + row_len, -1, np.int32)
+    sorted_index[:kept] = order
+    dropped = int(n - kept)
     index_s = time.perf_counter() - t0
     return GridIndex(
         points=jnp.asarray(pts),
         expectation=jnp.asarray(e),
-        cell_points=jnp.asarray(cell_points),
-        cell_index=jnp.asarray(cell_index),
+        sorted_points=jnp.asarray(sorted_points),
+        sorted_index=jnp.asarray(sorted_index),
+        cell_start=jnp.asarray(cell_start.astype(np.int32)),
         origin=jnp.asarray(origin, jnp.float32),
         cell_size=jnp.asarray(cs, jnp.float32),
         dims=jnp.asarray(dims.astype(np.int32)),
         dropped=jnp.asarray(dropped, jnp.int32),
         index_s=jnp.asarray(index_s, jnp.float32),
         reach=1,
+        row_len=row_len,
     )
-
-
-def _offsets(reach: int) -> np.ndarray:
-    r = np.arange(-reach, reach + 1)
-    return np.stack(np.meshgrid(r, r, r, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.int32)
 
 
 def radius_query(
@@ -218,25 +242,50 @@ def radius_query(
 
 
 def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
-    n_cells = index.cell_index.shape[0] - 1
+    n_q = q.shape[0]
+    width = index.row_len
+    dims = index.dims
     finite = jnp.all(jnp.isfinite(q), axis=-1)
     qs = jnp.where(finite[:, None], q, index.origin)
-    # Clip before the cast so far-away queries cannot overflow int32; they map to the empty cell.
-    rel = jnp.clip(jnp.floor((qs - index.origin) / index.cell_size), -4.0, 1e8)
-    c = rel.astype(jnp.int32)
-    nc = c[:, None, :] + jnp.asarray(_offsets(index.reach))[None]
-    inb = jnp.all((nc >= 0) & (nc < index.dims), axis=-1)
-    lin = (nc[..., 2] * index.dims[1] + nc[..., 1]) * index.dims[0] + nc[..., 0]
-    lin = jnp.where(inb, lin, n_cells)
-    n_q = q.shape[0]
-    pts = index.cell_points[lin].reshape(n_q, -1, 3)
-    pid = index.cell_index[lin].reshape(n_q, -1)
-    d2 = jnp.sum((pts - qs[:, None, :]) ** 2, axis=-1)
-    # Materialize the gathered candidates once: otherwise XLA re-fuses the gather into every consumer.
-    d2, pid = jax.lax.optimization_barrier((d2, pid))
     r = jnp.minimum(jnp.maximum(radius, 0.0), index.reach * index.cell_size)
-    within = (d2 <= r * r) & (pid >= 0) & finite[:, None]
-    count = jnp.sum(within, axis=-1).astype(jnp.int32)
+    step = jnp.stack([index.cell_size / _X_SPLIT, index.cell_size, index.cell_size])
+
+    def cell(v):
+        # Clip before the cast so far-away queries cannot overflow int32.
+        return jnp.clip(jnp.floor((v - index.origin) / step), -4.0, 1e8).astype(jnp.int32)
+
+    lo, hi = cell(qs - r), cell(qs + r)  # the cells [q - r, q + r] meets, per axis
+    c = cell(qs)
+    y = c[:, 1:2] + _ROWS[None, :, 0]
+    z = c[:, 2:3] + _ROWS[None, :, 1]
+    ok = (
+        (y >= jnp.maximum(lo[:, 1:2], 0)) & (y <= jnp.minimum(hi[:, 1:2], dims[1] - 1))
+        & (z >= jnp.maximum(lo[:, 2:3], 0)) & (z <= jnp.minimum(hi[:, 2:3], dims[2] - 1))
+        & (hi[:, 0:1] >= 0) & (lo[:, 0:1] < dims[0]) & finite[:, None]
+    )  # fmt: skip
+    row = (z * dims[1] + y) * dims[0]
+    x_lo = jnp.clip(lo[:, 0:1], 0, dims[0] - 1)
+    x_hi = jnp.clip(hi[:, 0:1], 0, dims[0] - 1)
+    start = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_lo, 0)], 0)
+    end = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_hi + 1, 0)], 0)
+    # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
+    pts = jax.vmap(
+        jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_points, (0, s), (3, width)))
+    )(start)  # (Q, 9, 3, L)
+    pid = jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_index, (s,), (width,))))(
+        start
+    )
+    d2 = (
+        (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
+        + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
+        + (pts[:, :, 2] - qs[:, None, 2:3]) ** 2
+    )
+    within = (d2 <= r * r) & (jnp.arange(width) < (end - start)[..., None])
+    d2 = d2.reshape(n_q, -1)
+    within = within.reshape(n_q, -1)
+    pid = pid.reshape(n_q, -1)
+    # f32 sum: XLA CPU runs float reductions much faster than integer ones.
+    count = jnp.sum(jnp.where(within, 1.0, 0.0), axis=-1).astype(jnp.int32)
     if m > pid.shape[1]:
         # More slots asked than candidates exist: pad the candidate list.
         extra = m - pid.shape[1]
@@ -253,9 +302,8 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     cand_id = jnp.where(ok, jnp.take_along_axis(pid, slot, axis=-1), jnp.iinfo(jnp.int32).max)
     cand_d2, cand_id = jax.lax.sort((cand_d2, cand_id), num_keys=2)
     sel_d2 = cand_d2[:, :m]
-    sel_id = jnp.where(sel_d2 < jnp.inf, cand_id[:, :m], -1)
     mask = sel_d2 < jnp.inf
-    sel_id = jnp.where(mask, sel_id, -1)
+    sel_id = jnp.where(mask, cand_id[:, :m], -1)
     pos = mask & (sel_d2 > 0)
     dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, sel_d2, 1.0)), jnp.where(mask, 0.0, jnp.inf))
     return RadiusResult(
