@@ -90,7 +90,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m))
     compile_s, run_s, res = time_jitted(fn, index, jnp.asarray(q), jnp.float32(radius), repeats=3)
     tree = cKDTree(pts)
-    sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=1, min_time=0.0)
+    sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=3, min_time=0.0)
     ref = np.array([len(x) for x in lists])
     same = bool(np.all(np.abs(np.asarray(res.count) - ref) <= 0))
     extra = {"points": n_points, "radius": radius, "max_candidates": m, "index_s": float(index.index_s),
