@@ -69,6 +69,38 @@ def test_ik_reaches_fk_targets(robot):
     assert np.all(np.linalg.norm(got[ok] - targets[ok], axis=1) <= 1e-3 + 1e-5)
 
 
+def test_ik_restarts_recover_lanes_and_stay_true_solutions(robot, pk_chain):
+    from afford_jax.robot._cli import fk_targets
+
+    n = 1024
+    ee, targets, root = fk_targets(robot, n, seed=21)  # FK of random limb poses: reachable
+    q0 = np.tile(robot.neutral, (n, 1))
+    names = [EE_NAMES[e] for e in ee]
+    plain = robot.ik(q0, names, targets, root, max_iters=32)
+    more = robot.ik(q0, names, targets, root, max_iters=32, restarts=3)
+    assert more.converged.sum() > plain.converged.sum()
+    assert np.all(more.converged >= plain.converged)  # a restart never loses a solution
+    same = plain.converged
+    np.testing.assert_array_equal(more.q[same], plain.q[same])
+    assert np.all(more.q >= robot.lower - 1e-6) and np.all(more.q <= robot.upper + 1e-6)
+    # The reference: float64 pytorch-kinematics FK of the returned joints reaches the targets.
+    from scipy.spatial.transform import Rotation
+
+    new = np.flatnonzero(more.converged & ~plain.converged)
+    order = [robot.joint_names.index(j) for j in pk_chain.get_joint_parameter_names()]
+    ref = pk_chain.forward_kinematics(torch.tensor(more.q[new][:, order]))
+    for j, i in enumerate(new):
+        base_t_root = ref[robot.root_link].get_matrix().numpy()[j]
+        base_t_ee = ref[robot.ee_link[names[i]]].get_matrix().numpy()[j]
+        root_t_ee = np.linalg.inv(base_t_root) @ base_t_ee
+        p_root = root_t_ee[:3, :3] @ robot.arrays.ee_offset[ee[i]] + root_t_ee[:3, 3]
+        world_r = Rotation.from_quat(root[i, [4, 5, 6, 3]]).as_matrix()  # (w, x, y, z) -> scipy
+        p_world = world_r @ p_root + root[i, :3]
+        assert np.linalg.norm(p_world - targets[i]) <= 1e-3 + 2e-5
+    with pytest.raises(ValueError, match="restarts"):
+        robot.ik(q0[:1], names[:1], targets[:1], root[:1], restarts=-1)
+
+
 def test_ik_bad_targets(robot):
     root = np.tile(robot.root_pose([0, 0, robot.neutral_root_height], 0.0), (3, 1))
     targets = np.array([[np.nan, 0, 0], [np.inf, 0, 0], [10.0, 0, 0]])

@@ -179,7 +179,10 @@ def test_batch_4096_lanes_agree_with_batch_1(robot):
     res = solve_ik(robot.arrays, q0, ee, targets, root, max_iters=64)
     res_q, res_err = np.asarray(res.q), np.asarray(res.err)
     assert res.converged.mean() > 0.8
-    for i in lanes:
+    # Lanes that needed the whole budget ran through the compacted tail of a large batch.
+    tail = np.flatnonzero(~np.asarray(res.converged))[:4]
+    assert len(tail) > 0
+    for i in np.concatenate([lanes, tail]):
         one = solve_ik(
             robot.arrays,
             q0[i : i + 1],

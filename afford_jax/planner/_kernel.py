@@ -16,6 +16,8 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 
+from afford_jax._lanes import bucket
+from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, radius_query
 from afford_jax.ngram import NgramTables, score_next
 from afford_jax.robot import RobotArrays, contact_points, solve_ik
@@ -97,32 +99,11 @@ def _quat_rotate(quat: jax.Array, v: jax.Array) -> jax.Array:
     return v + w * t + jnp.cross(xyz, t)
 
 
-def _map_compact(mask: jax.Array, capacity: int, fn, init):
-    """Apply ``fn`` to the set lanes of ``mask (N,)``, ``capacity`` lanes per call.
-
-    Lanes that are not set keep ``init`` (a pytree of (N, ...) arrays). ``fn(lanes,
-    valid)`` gets (C,) lane indices (padding repeats a real lane, ``valid`` False)
-    and returns a pytree of (C, ...) results. The loop runs until every set lane
-    is done, so the result never depends on the capacity; the capacity only sets
-    the work per pass (most calls need one).
-    """
-    n = mask.shape[0]
-
-    def body(state):
-        pending, out = state
-        idx = jnp.nonzero(pending, size=capacity, fill_value=n)[0]  # n: out of range, dropped below
-        res = fn(jnp.minimum(idx, n - 1), idx < n)
-        out = jax.tree.map(lambda o, r: o.at[idx].set(r, mode="drop"), out, res)
-        return pending.at[idx].set(False, mode="drop"), out
-
-    return jax.lax.while_loop(lambda st: jnp.any(st[0]), body, (mask, init))[1]
-
-
 def _bucket(n: int, lo: int = 16) -> int:
     # Compaction capacities: a power of two, so a run compiles few shapes. About a sixteenth of
     # the lanes per pass: typically a fraction of the slots hold a checked successor with a
     # contact, and a pass over padding costs as much as one over real lanes.
-    return max(lo, 1 << max(0, (n - 1).bit_length()))
+    return bucket(n, lo)
 
 
 def _ranked_candidates(

@@ -23,7 +23,9 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
+import numpy as np
 
+from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
 from afford_jax.robot._fk import padded_q
@@ -117,39 +119,22 @@ def _chain_point(g_r, g_t, axis, jtype, qc):
 # A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
 # it is at a joint limit or at the closest reachable point; it stops and reports not converged.
 _STALL = 1e-7
+# Batches of at least _STAGE_MIN lanes run _FIRST iterations on every lane, then the lanes still
+# iterating are compacted into a quarter-size buffer for the rest of the budget: most lanes
+# converge early, and the tail should not cost full-batch iterations.
+_STAGE_MIN = 512
+_FIRST = 16
 
 
-@partial(jax.jit, static_argnames=("max_iters", "early_exit"))
-def _solve_ik(
-    arrays: RobotArrays,
-    q0: jnp.ndarray,
-    ee: jnp.ndarray,
-    target: jnp.ndarray,
-    root: jnp.ndarray,
-    tol,
-    damping,
-    max_step,
-    *,
-    max_iters: int,
-    early_exit: bool,
-) -> IKResult:
-    dt = arrays.origin.dtype
-    q0_bl = q0.T
-    rr, rt = pose_to_rt(root.T)
-    # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    local = mtv(rr, target.T - rt).T  # (B, 3)
-    finite = jnp.all(jnp.isfinite(local), axis=1)
-    g_r, g_t = chain_segments(arrays, q0_bl, ee)
-    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
-    # Batch-first for the iterations (see _chain_point).
-    g_r = jnp.transpose(g_r, (3, 2, 0, 1))
-    g_t = jnp.transpose(g_t, (2, 1, 0))
-    axis = jnp.transpose(axis, (2, 1, 0))
-    jtype, lo, hi, qc0 = jtype.T, lo.T, hi.T, qc0.T
-    p0, _ = _chain_point(g_r, g_t, axis, jtype, qc0)
-    goal = jnp.where(finite[:, None], local, p0)  # masked lanes aim at where they already are
-    lam2 = jnp.asarray(damping, dt) ** 2
-    eye = jnp.eye(3, dtype=dt)
+def _restart_fractions(r: int, n: int) -> np.ndarray:
+    """Start of restart ``r`` as fractions of each limb joint's range (fixed, so solves are deterministic)."""
+    return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
+
+
+def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, early_exit: bool):
+    """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put."""
+    g_r, g_t, axis, jtype, lo, hi = tables
+    eye = jnp.eye(3, dtype=qc.dtype)
 
     def step(qc, done, prev):
         p, jac = _chain_point(g_r, g_t, axis, jtype, qc)
@@ -165,23 +150,93 @@ def _solve_ik(
         qn = jnp.clip(qc + dq * scale, lo, hi)
         return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err)
 
-    done0 = ~finite
-    prev0 = jnp.full(finite.shape, jnp.inf, dt)
-    if early_exit:
+    if not early_exit:
+        return jax.lax.fori_loop(0, n_iters, lambda _, s: step(*s), (qc, done, prev))
 
-        def cond(state):
-            i, _, done, _ = state
-            return (i < max_iters) & ~jnp.all(done)
+    def cond(state):
+        i, _, done, _ = state
+        return (i < n_iters) & ~jnp.all(done)
 
-        def body(state):
-            i, qc, done, prev = state
-            return (i + 1, *step(qc, done, prev))
+    def body(state):
+        i, qc, done, prev = state
+        return (i + 1, *step(qc, done, prev))
 
-        _, qc, _, _ = jax.lax.while_loop(cond, body, (jnp.int32(0), qc0, done0, prev0))
+    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
+
+
+def _residual(tables, goal, qc):
+    p, _ = _chain_point(*tables[:4], qc)
+    return safe_norm((goal - p).T)
+
+
+@partial(jax.jit, static_argnames=("max_iters", "early_exit", "restarts"))
+def _solve_ik(
+    arrays: RobotArrays,
+    q0: jnp.ndarray,
+    ee: jnp.ndarray,
+    target: jnp.ndarray,
+    root: jnp.ndarray,
+    tol,
+    damping,
+    max_step,
+    *,
+    max_iters: int,
+    early_exit: bool,
+    restarts: int = 0,
+) -> IKResult:
+    dt = arrays.origin.dtype
+    q0_bl = q0.T
+    rr, rt = pose_to_rt(root.T)
+    # Work in the root-link frame: the root is fixed, so the chain segments are constants.
+    local = mtv(rr, target.T - rt).T  # (B, 3)
+    finite = jnp.all(jnp.isfinite(local), axis=1)
+    g_r, g_t = chain_segments(arrays, q0_bl, ee)
+    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
+    # Batch-first for the iterations (see _chain_point).
+    tables = (
+        jnp.transpose(g_r, (3, 2, 0, 1)),
+        jnp.transpose(g_t, (2, 1, 0)),
+        jnp.transpose(axis, (2, 1, 0)),
+        jtype.T,
+        lo.T,
+        hi.T,
+    )
+    qc0 = qc0.T
+    p0, _ = _chain_point(*tables[:4], qc0)
+    goal = jnp.where(finite[:, None], local, p0)  # masked lanes aim at where they already are
+    lam2 = jnp.asarray(damping, dt) ** 2
+    b = q0.shape[0]
+    opts = (tol, lam2, max_step)
+    inf = jnp.full((b,), jnp.inf, dt)
+    lanes_of = lambda lanes: jax.tree.map(lambda a: a[lanes], tables)  # noqa: E731
+
+    if early_exit and b >= _STAGE_MIN and max_iters > _FIRST:
+        state = _iterate(tables, goal, qc0, ~finite, inf, *opts, _FIRST, True)
+
+        def tail(lanes, valid):
+            qc, done, prev = (a[lanes] for a in state)
+            rest = max_iters - _FIRST
+            return _iterate(lanes_of(lanes), goal[lanes], qc, done | ~valid, prev, *opts, rest, True)
+
+        qc, _, _ = map_compact(~state[1], bucket(b // 4), tail, state)
     else:
-        qc, _, _ = jax.lax.fori_loop(0, max_iters, lambda _, s: step(*s), (qc0, done0, prev0))
-    p, _ = _chain_point(g_r, g_t, axis, jtype, qc)
-    err = safe_norm((goal - p).T)
+        qc, _, _ = _iterate(tables, goal, qc0, ~finite, inf, *opts, max_iters, early_exit)
+    err = _residual(tables, goal, qc)
+    for r in range(restarts):
+        # Lanes that did not converge start again from a fixed spread of limb configurations.
+        frac = _restart_fractions(r, qc.shape[1])
+
+        def attempt(lanes, valid, frac=frac):
+            t = lanes_of(lanes)
+            qs = t[4] + (t[5] - t[4]) * frac
+            q_r, _, _ = _iterate(t, goal[lanes], qs, ~valid, inf[lanes], *opts, max_iters, True)
+            return q_r, _residual(t, goal[lanes], q_r)
+
+        pending = finite & ~(err <= tol)
+        q_r, err_r = map_compact(pending, bucket(b // 16), attempt, (qc, err))
+        better = err_r < err
+        qc = jnp.where(better[:, None], q_r, qc)
+        err = jnp.where(better, err_r, err)
     converged = finite & (err <= tol)
     err = jnp.where(finite, err, jnp.inf)
     # Scatter the chain back into the full configuration (padded slots write to a dropped row).
@@ -202,6 +257,7 @@ def solve_ik(
     *,
     max_iters: int = 64,
     early_exit: bool = True,
+    restarts: int = 0,
 ) -> IKResult:
     """Solve a batch of limb IK problems (jitted; arrays in, arrays out).
 
@@ -212,7 +268,19 @@ def solve_ik(
     (static) stops when every lane has converged; it uses a while loop, which
     supports forward-mode but not reverse-mode differentiation: pass
     ``early_exit=False`` to take ``jax.grad`` through the solver.
+
+    ``restarts`` (static): lanes that have not converged after ``max_iters``
+    start again, up to this many times, from fixed spread-out limb
+    configurations (the r-th restart puts every limb joint at a fixed fraction
+    of its range), each with the same iteration budget; the lowest error wins.
+    Restarts leave the start configuration behind, so a caller that wants the
+    solution near ``q0`` (the planner) keeps ``restarts=0``. They need
+    ``early_exit=True``.
     """
+    if restarts < 0:
+        raise ValueError(f"restarts must be >= 0, got {restarts}")
+    if restarts and not early_exit:
+        raise ValueError("restarts need early_exit=True (restarts run in while loops)")
     dt = arrays.origin.dtype
     return _solve_ik(
         arrays,
@@ -225,4 +293,5 @@ def solve_ik(
         jnp.asarray(max_step, dt),
         max_iters=max_iters,
         early_exit=early_exit,
+        restarts=int(restarts),
     )
