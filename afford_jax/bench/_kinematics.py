@@ -9,7 +9,9 @@ IK (``benchmark="ik"``): position-only limb IK for one arm (LH) and one leg
 of the body at the neutral pose, so every target is reachable); every solve
 starts from the neutral pose. Both solvers aim at the contact link's origin
 (our arrays get a zero contact offset, so the two solve identical problems),
-with a 1 mm tolerance and at most 64 iterations. The baseline is
+with a 1 mm tolerance and at most 64 iterations; ours restarts lanes that have not
+converged up to 3 times from fixed spread-out limb configurations (``restarts``),
+each restart with the same budget. The baseline is
 ``pk.PseudoInverseIK`` on the limb's ``SerialChain`` (from the parent of the
 limb's first joint to the contact link), one retry from the neutral limb
 configuration, clamped to the joint limits each step; rotation is taken out by
@@ -36,6 +38,7 @@ from afford_jax.bench import time_host, time_jitted
 
 _TOL = 1e-3
 _ITERS = 64
+_RESTARTS = 3  # ours: unconverged lanes restart up to 3 times (the baseline keeps one start)
 _LIMBS = ("LH", "LF")
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
@@ -178,7 +181,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     # Zero contact offsets: both solvers aim at the contact link's origin.
     arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))
     kernel = jax.jit(
-        lambda *a: _solve_ik(*a, max_iters=_ITERS, early_exit=True)  # static options bound
+        lambda *a: _solve_ik(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS)
     )
     chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
     out = []
@@ -211,6 +214,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 "run_s": run_s,
                 "err_p50_mm": float(np.percentile(err, 50) * 1e3),
                 "err_p99_mm": float(np.percentile(err, 99) * 1e3),
+                "restarts": _RESTARTS,
             }
             # Baseline: same targets, same start, same tolerance and iteration budget.
             n = min(b, _PK_IK_MAX)
