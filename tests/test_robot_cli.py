@@ -33,4 +33,5 @@ def test_robot_verb_bad_name_lists_profiles(capsys):
 
 def test_robot_verb_bad_batch(capsys):
     assert main(["robot", "--batch", "0"]) == 2
+    assert main(["robot", "--restarts", "-1"]) == 2
     assert "--batch" in capsys.readouterr().err

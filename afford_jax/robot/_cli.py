@@ -19,6 +19,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--batch", type=int, default=4096, help="IK problems in the demo batch (default 4096)"
     )
     p.add_argument("--seed", type=int, default=0, help="random seed of the IK targets")
+    p.add_argument(
+        "--restarts",
+        type=int,
+        default=3,
+        help="restarts of unconverged IK lanes from spread-out limb poses (default 3)",
+    )
 
 
 def fk_targets(robot, n: int, seed: int):
@@ -50,6 +56,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.batch < 1:
         raise BadInput(f"--batch must be >= 1, got {args.batch}")
+    if args.restarts < 0:
+        raise BadInput(f"--restarts must be >= 0, got {args.restarts}")
     robot = Robot.load(args.robot)
     print(f"robot: {robot.name}  ({robot.urdf_path})")
     print(f"joints: {robot.n_q}  links: {len(robot.link_names)}  root link: {robot.root_link}")
@@ -75,7 +83,9 @@ def main(args: argparse.Namespace) -> int:
         jnp.asarray(0.3, dt),
     )
     t0 = time.perf_counter()
-    compiled = _solve_ik.lower(*call, max_iters=64, early_exit=True).compile()
+    compiled = _solve_ik.lower(
+        *call, max_iters=64, early_exit=True, restarts=args.restarts
+    ).compile()
     compile_s = time.perf_counter() - t0
     jax.block_until_ready(compiled(*call))  # warm-up (allocations)
     t0 = time.perf_counter()
@@ -83,7 +93,8 @@ def main(args: argparse.Namespace) -> int:
     run_s = time.perf_counter() - t0
     err = np.asarray(res.err) * 1e3
     print(
-        f"IK (start: neutral, targets: FK of random limb poses, tol 1 mm, 64 iterations): batch {args.batch}"
+        "IK (start: neutral, targets: FK of random limb poses, tol 1 mm, 64 iterations, "
+        f"{args.restarts} restarts): batch {args.batch}"
     )
     print(f"  success rate: {float(np.mean(res.converged)):.4f}")
     print(

@@ -216,7 +216,9 @@ def _solve_ik(
         def tail(lanes, valid):
             qc, done, prev = (a[lanes] for a in state)
             rest = max_iters - _FIRST
-            return _iterate(lanes_of(lanes), goal[lanes], qc, done | ~valid, prev, *opts, rest, True)
+            return _iterate(
+                lanes_of(lanes), goal[lanes], qc, done | ~valid, prev, *opts, rest, True
+            )
 
         qc, _, _ = map_compact(~state[1], bucket(b // 4), tail, state)
     else:
