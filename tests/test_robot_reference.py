@@ -196,6 +196,38 @@ def test_batch_4096_lanes_agree_with_batch_1(robot):
         np.testing.assert_allclose(res_err[i], np.asarray(one.err)[0], atol=1e-5)
 
 
+def test_fk_batch_16384_lanes_agree_with_batch_1(robot):
+    # The FK kernels block the batch (lanes of 8, padded when B is not a multiple): every
+    # lane of a large, odd-sized batch must match the same configuration run alone.
+    n = 16384 + 3
+    rng = np.random.default_rng(9)
+    q = _random_q(robot, n, 10)
+    root = np.tile(robot.root_pose([0.0, 0.0, robot.neutral_root_height], 0.0), (n, 1))
+    root[:, :3] += rng.normal(0, 0.5, (n, 3))
+    links = np.asarray(fk_links(robot.arrays, q, root))
+    pts = np.asarray(contact_points(robot.arrays, q, root))
+    assert links.shape == (n, robot.arrays.n_links, 4, 4) and pts.shape == (n, 4, 3)
+    np.testing.assert_array_equal(
+        links[:, :, 3], np.tile([0.0, 0.0, 0.0, 1.0], (n, robot.arrays.n_links, 1))
+    )
+    ee = np.asarray(robot.arrays.ee_link)
+    off = np.asarray(robot.arrays.ee_offset)
+    for i in [0, 7, 8, n - 1, *rng.choice(n, 8, replace=False)]:
+        one = np.asarray(fk_links(robot.arrays, q[i : i + 1], root[i : i + 1]))[0]
+        # float32, identical arithmetic per lane: differences stay at round-off (< 1e-5 m).
+        np.testing.assert_allclose(links[i], one, atol=1e-5)
+        np.testing.assert_allclose(
+            np.asarray(contact_points(robot.arrays, q[i : i + 1], root[i : i + 1]))[0],
+            pts[i],
+            atol=1e-5,
+        )
+        # contact points are the contact links' frames applied to the offsets
+        want = one[ee, :3, 3] + np.einsum("eij,ej->ei", one[ee, :3, :3], off)
+        np.testing.assert_allclose(pts[i], want, atol=1e-5)
+    empty = np.asarray(fk_links(robot.arrays, np.zeros((0, robot.n_q)), np.zeros((0, 7))))
+    assert empty.shape == (0, robot.arrays.n_links, 4, 4)
+
+
 def test_unparseable_profile_is_a_clear_error(tmp_path):
     bad = tmp_path / "broken.yaml"
     bad.write_text("name: broken\nurdf: {armar: armar4\nroot_link: [unclosed\n")

@@ -1,19 +1,40 @@
 """Forward kinematics of the whole tree and the end-effector contact points.
 
-Public functions take a leading batch axis ``B``; internally the kernels work
-batch-last (see :mod:`afford_jax.robot._transforms`). The world frame is
+Public functions take a leading batch axis ``B``; the world frame is
 ``world_T_link = root ∘ root_T_link`` with ``root`` the 7-vector world pose of
 the profile's root link.
+
+Layout. The kernels work on a blocked batch: ``B = bo * bi`` with ``bi`` a
+short SIMD-width block (8) kept minor-most, so that every product is
+element-wise work over the batch, while the final transpose to the public
+``(B, n_links, 4, 4)`` layout only moves ``bi``-wide blocks that stay in
+cache (a transpose of a batch-last ``(.., B)`` array, batch-first out, costs
+several times more). Each link's world transform is a 3x4 matrix
+``(n, bo, 3, 4, bi)``.
+
+Fusion. Links are composed a depth level at a time, each level from the
+previous one, with the level's sines and cosines computed inside it: XLA does
+not duplicate a fusion that holds transcendental ops into consumers that
+read its elements several times, so every level stays one materialised
+fusion (with cheap levels XLA inlines each level into the next and the work
+grows exponentially with depth). The kernels are compiled with XLA CPU's
+classic loop emitters (``xla_cpu_use_fusion_emitters=False``): for these
+small broadcast patterns the newer fusion emitters produce code 2-4x slower.
 """
 
 from __future__ import annotations
+
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._transforms import compose, joint_motion, mv, pose_to_rt
+from afford_jax.robot._transforms import quat_to_matrix
+
+_BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
+_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
 def padded_q(q_bl: jnp.ndarray) -> jnp.ndarray:
@@ -21,38 +42,124 @@ def padded_q(q_bl: jnp.ndarray) -> jnp.ndarray:
     return jnp.concatenate([q_bl, jnp.zeros_like(q_bl[:1])], axis=0)
 
 
-def _fk_rt(arrays: RobotArrays, q_bl: jnp.ndarray, root_bl: jnp.ndarray):
-    """World (R (3, 3, n_links, B), t (3, n_links, B)) of all links, batch-last."""
-    b = q_bl.shape[1]
-    val = arrays.qmul[:, None] * padded_q(q_bl)[arrays.qidx] + arrays.qoff[:, None]  # (n_links, B)
-    axis = jnp.broadcast_to(arrays.axis.T[:, :, None], (3, arrays.n_links, b))
-    jt = jnp.broadcast_to(arrays.jtype[:, None], val.shape)
-    mr, mt = joint_motion(jt, axis, val)
-    orr = jnp.transpose(arrays.origin[:, :3, :3], (1, 2, 0))[..., None]  # (3, 3, n_links, 1)
-    ot = arrays.origin[:, :3, 3].T[..., None]
-    lr, lt = compose(orr, ot, mr, mt)
-    dt = lr.dtype
-    r = lr.at[:, :, 0].set(jnp.eye(3, dtype=dt)[..., None])
-    t = lt.at[:, 0].set(0.0)
-    parent = np.asarray(arrays.parent)
-    for level in arrays.levels:  # one gather + compose per depth, not per link
-        idx = np.asarray(level)
-        cr, ct = compose(r[:, :, parent[idx]], t[:, parent[idx]], lr[:, :, idx], lt[:, idx])
-        r, t = r.at[:, :, idx].set(cr), t.at[:, idx].set(ct)
-    rr, rt = pose_to_rt(root_bl)
-    cb = arrays.root_from_base
-    wr, wt = compose(rr, rt, cb[:3, :3, None], cb[:3, 3, None])  # world <- base, (3, 3, B)
-    return compose(wr[:, :, None], wt[:, None], r, t)
-
-
-@jax.jit
-def _fk_links(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
-    r, t = _fk_rt(arrays, q.T, root.T)
-    top = jnp.concatenate([r, t[:, None]], axis=1)  # (3, 4, n_links, B)
-    bottom = jnp.broadcast_to(
-        jnp.array([0.0, 0.0, 0.0, 1.0], r.dtype)[None, :, None, None], (1, 4) + r.shape[2:]
+def _skew(a: jnp.ndarray) -> jnp.ndarray:
+    """Cross-product matrices of ``(n, 3)`` vectors. Shape: (n, 3, 3)."""
+    z = jnp.zeros_like(a[:, 0])
+    x, y, w = a[:, 0], a[:, 1], a[:, 2]
+    return jnp.stack(
+        [jnp.stack([z, -w, y], -1), jnp.stack([w, z, -x], -1), jnp.stack([-y, x, z], -1)], -2
     )
-    return jnp.transpose(jnp.concatenate([top, bottom], axis=0), (3, 2, 0, 1))
+
+
+def _joint_terms(arrays: RobotArrays, dt):
+    """Per link, the 3x4 parent <- link transform as ``A + sin·Bs + (1-cos)·C + shift·D``.
+
+    Rodrigues: ``Rot(a, θ) = I + sin θ K + (1 - cos θ) K²`` with ``K = [a]×``, so
+    ``origin ∘ (Rot, 0) = [O | o] + sin θ [O K | 0] + (1 - cos θ) [O K² | 0]``; a
+    prismatic shift ``s`` along ``a`` adds ``s [0 | O a]``. Shape: (4, n_links, 3, 4).
+    """
+    n = arrays.n_links
+    o = jnp.asarray(arrays.origin, dt)
+    axis = jnp.asarray(arrays.axis, dt)
+    rot = o[:, :3, :3]
+    k = _skew(axis)
+    ok = rot @ k
+    okk = ok @ k
+    oa = jnp.einsum("nij,nj->ni", rot, axis)
+    z1 = jnp.zeros((n, 3, 1), dt)
+    return jnp.stack(
+        [
+            o[:, :3, :4],
+            jnp.concatenate([ok, z1], 2),
+            jnp.concatenate([okk, z1], 2),
+            jnp.concatenate([jnp.zeros((n, 3, 3), dt), oa[:, :, None]], 2),
+        ]
+    )
+
+
+def _block(b: int) -> tuple[int, int, int]:
+    """(bi, bo, padded batch) of the blocked layout for batch ``b``."""
+    bi = _BLOCK if b >= _BLOCK else b
+    bp = -(-b // bi) * bi
+    return bi, bp // bi, bp
+
+
+def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None):
+    """World 3x4 transforms, one ``(n, bo, 3, 4, bi)`` array per depth level (base first).
+
+    ``q (bp, n_q)`` and ``root (bp, 7)`` with ``bp`` a multiple of the block;
+    ``keep`` (a set of links closed under parents) limits the work to those
+    links. Returns ``(outs, where)`` with ``where[link] = (level, slot)``.
+    """
+    parent = arrays.parent
+    if parent[0] != -1 or any(p < 0 for p in parent[1:]):
+        raise ValueError("FK expects link 0 to be the only root of the tree")
+    dt = q.dtype
+    bp = q.shape[0]
+    bi, bo, _ = _block(bp)
+    terms = _joint_terms(arrays, dt)  # (4, n_links, 3, 4)
+    qb = padded_q(q.T).reshape(-1, bo, bi)  # (n_q + 1, bo, bi)
+    rb = root.T.reshape(7, bo, bi)
+    rr = quat_to_matrix(rb[3:7])  # (3, 3, bo, bi)
+    cb = jnp.asarray(arrays.root_from_base, dt)
+    # world <- base = [rr | rt] ∘ root_from_base, as a 3x4 (3, 4, bo, bi); unrolled sums
+    # (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).
+    w = sum(rr[:, m, None] * cb[m][None, :, None, None] for m in range(3))
+    w = w + jnp.concatenate([jnp.zeros((3, 3, bo, bi), dt), rb[:3, None]], 1)
+    outs = [jnp.transpose(w, (2, 0, 1, 3))[None]]  # (1, bo, 3, 4, bi)
+    where = {0: (0, 0)}
+    e3 = jnp.array([0.0, 0.0, 0.0, 1.0], dt)[None, None, None, :, None]
+    for level in arrays.levels:
+        links = [li for li in level if keep is None or li in keep]
+        if not links:
+            break
+        idx = np.asarray(links)
+        pslot = np.array([where[parent[li]][1] for li in links])
+        prev = outs[-1]
+        same = len(pslot) == prev.shape[0] and np.array_equal(pslot, np.arange(len(pslot)))
+        p = prev if same else prev[pslot]  # (n, bo, 3, 4, bi)
+        val = (
+            arrays.qmul[idx][:, None, None] * qb[arrays.qidx[idx]] + arrays.qoff[idx][:, None, None]
+        )
+        jt = arrays.jtype[idx][:, None, None]
+        angle = jnp.where(jt == 1, val, 0.0)
+        shift = jnp.where(jt == 2, val, 0.0)
+        # sin/cos here, inside the level: keeps the level one fusion (module docstring).
+        coeff = [jnp.sin(angle), 1.0 - jnp.cos(angle), shift]  # (n, bo, bi) each
+        local = terms[0, idx][:, None, :, :, None] + sum(
+            c[:, :, None, None, :] * terms[j + 1, idx][:, None, :, :, None]
+            for j, c in enumerate(coeff)
+        )  # (n, bo, 3, 4, bi)
+        m = sum(p[:, :, :, k : k + 1] * local[:, :, k : k + 1] for k in range(3))
+        outs.append(m + p[:, :, :, 3:4] * e3)
+        d = len(outs) - 1
+        where.update({li: (d, s) for s, li in enumerate(links)})
+    return outs, where
+
+
+def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
+    b = q.shape[0]
+    _, _, bp = _block(b)
+    if bp != b:
+        q = jnp.pad(q, ((0, bp - b), (0, 0)))
+        root = jnp.pad(root, ((0, bp - b), (0, 0)))
+    return q, root
+
+
+@partial(jax.jit, compiler_options=_COMPILER_OPTIONS)
+def _fk_links(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+    b, n = q.shape[0], arrays.n_links
+    if b == 0:
+        return jnp.zeros((0, n, 4, 4), q.dtype)
+    q, root = _pad_batch(q, root)
+    bi, bo, bp = _block(b)
+    outs, where = _levels_fk(arrays, q, root)
+    order = [li for _, li in sorted((v, li) for li, v in where.items())]  # level order
+    y = jnp.concatenate(outs, 0)[np.argsort(order)]  # (n_links, bo, 3, 4, bi), link order
+    bottom = jnp.array([0.0, 0.0, 0.0, 1.0], q.dtype)[None, None, None, :, None]
+    y = jnp.concatenate([y, jnp.broadcast_to(bottom, (n, bo, 1, 4, bi))], 2)
+    out = jnp.transpose(y, (1, 4, 0, 2, 3)).reshape(bp, n, 4, 4)
+    return out[:b]
 
 
 def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
@@ -61,12 +168,25 @@ def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
     return _fk_links(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
 
 
-@jax.jit
+@partial(jax.jit, compiler_options=_COMPILER_OPTIONS)
 def _contact_points(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
-    r, t = _fk_rt(arrays, q.T, root.T)
-    er, et = r[:, :, arrays.ee_link], t[:, arrays.ee_link]  # (3, 3, 4, B), (3, 4, B)
-    p = et + mv(er, arrays.ee_offset.T[:, :, None])
-    return jnp.transpose(p, (2, 1, 0))
+    b = q.shape[0]
+    if b == 0:
+        return jnp.zeros((0, len(arrays.paths), 3), q.dtype)
+    q, root = _pad_batch(q, root)
+    _, _, bp = _block(b)
+    # Only the end effectors' paths: the static paths name the same links as ee_link.
+    ends = [path[-1][0] if path else 0 for path in arrays.paths]
+    keep = {0} | {li for path in arrays.paths for li, *_ in path}
+    outs, where = _levels_fk(arrays, q, root, keep)
+    off = jnp.asarray(arrays.ee_offset, q.dtype)
+    pts = []
+    for e, li in enumerate(ends):
+        d, s = where[li]
+        m = outs[d][s]  # (bo, 3, 4, bi)
+        pts.append(m[:, :, 3] + sum(m[:, :, k] * off[e, k] for k in range(3)))  # (bo, 3, bi)
+    p = jnp.stack(pts, 1)  # (bo, 4, 3, bi)
+    return jnp.transpose(p, (0, 3, 1, 2)).reshape(bp, len(ends), 3)[:b]
 
 
 def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
