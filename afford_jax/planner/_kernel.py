@@ -20,7 +20,7 @@ from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, radius_query
 from afford_jax.ngram import NgramTables, score_next
-from afford_jax.robot import RobotArrays, contact_points, solve_ik
+from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
 
 _HANDS = 2  # end effectors 0, 1 are hands (LH, RH); 2, 3 feet (LF, RF)
 
@@ -31,6 +31,10 @@ class KernelData:
 
     robot: RobotArrays
     """Kinematic arrays of the robot."""
+    chains: LimbChains
+    """IK tables of every (configuration pose, end effector), row ``4 * pose + ee``, root-link frame."""
+    contact_local: jax.Array
+    """Contact points of each configuration pose in the root-link frame. Shape: (P, 4, 3)."""
     q: jax.Array
     """Joint vector of each configuration pose. Shape: (P, n_q)."""
     support: jax.Array
@@ -93,10 +97,18 @@ class Expansion:
     """Refined joints, contacts and beliefs, with batch shape (K * S,)."""
 
 
-def _quat_rotate(quat: jax.Array, v: jax.Array) -> jax.Array:
+def _quat_conj(quat: jax.Array) -> jax.Array:
+    return quat * jnp.array([1.0, -1.0, -1.0, -1.0], quat.dtype)
+
+
+def _quat_rotate_rows(quat: jax.Array, v: jax.Array) -> jax.Array:
+    """Rotate vectors ``v (..., 3)`` by the unit quaternion ``quat (4,)`` (w, x, y, z)."""
     w, xyz = quat[0], quat[1:]
-    t = 2.0 * jnp.cross(xyz, v)
-    return v + w * t + jnp.cross(xyz, t)
+    t = 2.0 * jnp.cross(jnp.broadcast_to(xyz, v.shape), v)
+    return v + w * t + jnp.cross(jnp.broadcast_to(xyz, v.shape), t)
+
+
+_QDIV, _IKDIV, _IK2DIV = 16, 16, 16  # lanes per compaction pass: 1/16 of the batch
 
 
 def _bucket(n: int, lo: int = 16) -> int:
@@ -127,7 +139,7 @@ def _ranked_candidates(
         jnp.zeros((q, m), jnp.float32),
         jnp.zeros((q, m), bool),
     )
-    idx, dist, e, ok = _map_compact(ask, _bucket(q // 16), search, init)
+    idx, dist, e, ok = _map_compact(ask, _bucket(q // _QDIV), search, init)
     score = jnp.where(ok, e + (1.0 - dist / radius), -jnp.inf)
     _, order = jax.lax.top_k(score, m)  # stable: equal scores keep the lower slot first
     take = lambda a: jnp.take_along_axis(a, order, axis=1)  # noqa: E731
@@ -162,7 +174,9 @@ def validate_poses(
     root_pos = base.at[:, 2].add(data.root_height[pose])
     root = jnp.concatenate([root_pos, jnp.broadcast_to(data.root_quat, (b, 4))], axis=1)
 
-    ee_pos = contact_points(data.robot, q0, root)  # (B, 4, 3): FK of the placed pose
+    # FK of the placed pose: the root is a translation of the pose's own frame (one orientation
+    # per task), so the contact points are the pose's root-frame points moved by it.
+    ee_pos = root_pos[:, None, :] + _quat_rotate_rows(data.root_quat, data.contact_local[pose])
     radius = jnp.asarray(max_cand_dist, jnp.float32)
     m = n_candidates
     hp, he, hm = _ranked_candidates(
@@ -188,56 +202,51 @@ def validate_poses(
     # IK of the sorted loop (Algorithm 3, lines 21-28) in two passes over compacted lanes:
     # every contact tries its best-ranked candidate; contacts whose best failed try the
     # others. The answer is the best-ranked candidate whose IK converges, as in the loop.
-    lanes_ee = jnp.tile(jnp.arange(4, dtype=jnp.int32), b)
+    row = (4 * pose[:, None] + jnp.arange(4, dtype=pose.dtype)[None]).reshape(-1)  # (B*4,)
     need = support.reshape(-1) & cand_ok[:, 0]
-    n_q = q0.shape[1]
+    n_l = data.chains.q.shape[1]
 
     def ik(lane, rank, valid):
-        pose_lane = lane // 4
-        res = solve_ik(
-            data.robot,
-            q0[pose_lane],
-            lanes_ee[lane],
-            cand_pos[lane, rank],
-            root[pose_lane],
-            ik_tol,
-            ik_damping,
-            max_iters=ik_iters,
+        chains = jax.tree.map(lambda a: a[row[lane]], data.chains)
+        goal = _quat_rotate_rows(
+            _quat_conj(data.root_quat), cand_pos[lane, rank] - root_pos[lane // 4]
         )
-        return res.converged & valid, res.q
+        qc, _, conv = solve_limb_chains(chains, goal, ik_tol, ik_damping, max_iters=ik_iters)
+        return conv & valid, qc
 
-    conv0, q_0 = _map_compact(
+    chain_q0 = data.chains.q[row]  # (B*4, L)
+    conv0, qc_0 = _map_compact(
         need,
-        _bucket(b * 4 // 16, 32),
+        _bucket(b * 4 // _IKDIV, 32),
         lambda ln, ok: ik(ln, jnp.zeros_like(ln), ok),
-        (jnp.zeros(b * 4, bool), jnp.zeros((b * 4, n_q), q0.dtype)),
+        (jnp.zeros(b * 4, bool), chain_q0),
     )
     rest = ((need & ~conv0)[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
-    convr, q_r = (
+    convr, qc_r = (
         _map_compact(
             rest,
-            _bucket(b * 4 // 16, 32),
+            _bucket(b * 4 // _IK2DIV, 32),
             lambda ln, ok: ik(ln // (m - 1), 1 + ln % (m - 1), ok),
-            (jnp.zeros(rest.shape[0], bool), jnp.zeros((rest.shape[0], n_q), q0.dtype)),
+            (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
         )
         if m > 1
-        else (jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_q), q0.dtype))
+        else (jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_l), q0.dtype))
     )
     hit = jnp.concatenate([conv0[:, None], convr.reshape(b * 4, m - 1)], axis=1)  # (B*4, M) by rank
     first = jnp.argmax(hit, axis=1)  # the best-ranked converged candidate (0 when none)
     found = jnp.any(hit, axis=1)
-    q_ranked = jnp.concatenate([q_0[:, None], q_r.reshape(b * 4, m - 1, n_q)], axis=1)
-    q_sel = jnp.take_along_axis(q_ranked, first[:, None, None], axis=1)[:, 0]
+    qc_ranked = jnp.concatenate([qc_0[:, None], qc_r.reshape(b * 4, m - 1, n_l)], axis=1)
+    qc_sel = jnp.take_along_axis(qc_ranked, first[:, None, None], axis=1)[:, 0]
     c_sel = jnp.where(
         found[:, None], jnp.take_along_axis(cand_pos, first[:, None, None], axis=1)[:, 0], jnp.nan
     )
     e_sel = jnp.where(found, jnp.take_along_axis(cand_e, first[:, None], axis=1)[:, 0], 0.0)
-    q_l = jnp.repeat(q0, 4, axis=0)
-
+    # Chains of different end effectors are disjoint: write each found chain into its pose's
+    # joints (padded chain slots index n_q, a dropped column).
+    slot = jnp.where(found[:, None], data.chains.slot[row], q0.shape[1])
+    pose_of = jnp.repeat(jnp.arange(b), 4)[:, None]
+    q_ref = q0.at[pose_of, slot].set(qc_sel, mode="drop")
     found = found.reshape(b, 4)
-    # Chains of different end effectors are disjoint: add up each lane's change.
-    dq = (q_sel - q_l).reshape(b, 4, -1)
-    q_ref = q0 + jnp.sum(jnp.where(found[..., None], dq, 0.0), axis=1)
     valid = active & jnp.all(~support | found, axis=1)
     return Validation(
         valid=valid,

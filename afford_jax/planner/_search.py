@@ -22,7 +22,7 @@ from afford_jax.planner._kernel import KernelData, expand_kernel
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
-from afford_jax.robot import EE_NAMES
+from afford_jax.robot import EE_NAMES, limb_chains
 
 _SCORE_DECIMALS = 5
 
@@ -78,8 +78,11 @@ def kernel_data(
     trans = np.concatenate(
         [np.asarray(model.translation.table, np.float32), np.zeros((1, p), np.float32)]
     )
+    chains = _pose_chains(robot.arrays, vocab.q)
     return KernelData(
         robot=robot.arrays,
+        chains=chains,
+        contact_local=chains.contact().reshape(p, 4, 3),
         q=f32(vocab.q),
         support=jnp.asarray(np.asarray(vocab.support, dtype=bool)),
         root_height=f32(vocab.root_height),
@@ -95,6 +98,19 @@ def kernel_data(
             np.array([vocab.max_contact_run["LH"], vocab.max_contact_run["RH"]], dtype=np.int32)
         ),
     )
+
+
+@jax.jit
+def _limb_chains_jit(arrays, q, ee):
+    return limb_chains(arrays, q, ee)
+
+
+def _pose_chains(arrays, q_poses: np.ndarray):
+    """IK tables of every (configuration pose, end effector): row ``4 * pose + ee``."""
+    p = q_poses.shape[0]
+    q = np.repeat(np.asarray(q_poses, np.float32), 4, axis=0)
+    ee = np.tile(np.arange(4, dtype=np.int32), p)
+    return _limb_chains_jit(arrays, q, ee)
 
 
 @dataclass
@@ -218,6 +234,7 @@ def plan_path(
     )  # distances add up on the host, in float64
     kernel_s = host_s = 0.0
     extractions = 0
+    exe = None
     while True:
         t_host = time.perf_counter()
         reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
@@ -254,20 +271,14 @@ def plan_path(
                 nodes.run[nid],
                 True,
             )
-        args = (
-            data,
-            jnp.asarray(hist),
-            jnp.asarray(last),
-            jnp.asarray(dist),
-            jnp.asarray(run),
-            jnp.asarray(ok),
-            *traced,
-        )
-        exe, c_s = compiled(expand_kernel, "expand", statics, *args)
-        stats["compile_s"] += c_s
+        if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
+            exe, c_s = compiled(
+                expand_kernel, "expand", statics, data, hist, last, dist, run, ok, *traced
+            )
+            stats["compile_s"] += c_s
         host_s += time.perf_counter() - t_host
         t_kernel = time.perf_counter()
-        ex = jax.device_get(exe(*args))
+        ex = jax.device_get(exe(data, hist, last, dist, run, ok, *traced))
         kernel_s += time.perf_counter() - t_kernel
         t_host = time.perf_counter()
         stats["kernel_calls"] += 1

@@ -9,7 +9,7 @@ and is never copied into this repository.
 from afford_jax.robot._arrays import RobotArrays, build_arrays
 from afford_jax.robot._chain import limb_jacobian
 from afford_jax.robot._fk import contact_points, fk_links
-from afford_jax.robot._ik import IKResult, solve_ik
+from afford_jax.robot._ik import IKResult, LimbChains, limb_chains, solve_ik, solve_limb_chains
 from afford_jax.robot._profile import EE_NAMES, RobotProfile, available_profiles, load_profile
 from afford_jax.robot._robot import Robot
 from afford_jax.robot._urdf import UrdfTree, parse_urdf
@@ -17,6 +17,7 @@ from afford_jax.robot._urdf import UrdfTree, parse_urdf
 __all__ = [
     "EE_NAMES",
     "IKResult",
+    "LimbChains",
     "Robot",
     "RobotArrays",
     "RobotProfile",
@@ -25,8 +26,10 @@ __all__ = [
     "build_arrays",
     "contact_points",
     "fk_links",
+    "limb_chains",
     "limb_jacobian",
     "load_profile",
     "parse_urdf",
     "solve_ik",
+    "solve_limb_chains",
 ]

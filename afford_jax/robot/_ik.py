@@ -169,43 +169,87 @@ def _residual(tables, goal, qc):
     return safe_norm((goal - p).T)
 
 
-@partial(jax.jit, static_argnames=("max_iters", "early_exit", "restarts"))
-def _solve_ik(
-    arrays: RobotArrays,
-    q0: jnp.ndarray,
-    ee: jnp.ndarray,
-    target: jnp.ndarray,
-    root: jnp.ndarray,
-    tol,
-    damping,
-    max_step,
-    *,
-    max_iters: int,
-    early_exit: bool,
-    restarts: int = 0,
-) -> IKResult:
-    dt = arrays.origin.dtype
-    q0_bl = q0.T
-    rr, rt = pose_to_rt(root.T)
-    # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    local = mtv(rr, target.T - rt).T  # (B, 3)
-    finite = jnp.all(jnp.isfinite(local), axis=1)
+@jdc.pytree_dataclass
+class LimbChains:
+    """IK tables of limb chains in the root-link frame, one row per lane (batch-first).
+
+    Built once from start configurations by :func:`limb_chains`; a caller that
+    solves many problems from the same few configurations (the planner: every
+    configuration pose times every end effector) builds them once and gathers
+    rows, and the solve then skips the chain set-up.
+    """
+
+    g_r: jax.Array
+    """Constant rotations between limb joints. Shape: (B, L + 1, 3, 3)."""
+    g_t: jax.Array
+    """Constant translations between limb joints (the last ends at the contact point). Shape: (B, L + 1, 3)."""
+    axis: jax.Array
+    """Joint axes. Shape: (B, L, 3)."""
+    jtype: jax.Array
+    """Joint types (1 revolute, 2 prismatic, 0 padding). Shape: (B, L)."""
+    lower: jax.Array
+    """Lower joint limits (0 in padding). Shape: (B, L)."""
+    upper: jax.Array
+    """Upper joint limits (0 in padding). Shape: (B, L)."""
+    q: jax.Array
+    """Start values of the limb joints. Shape: (B, L)."""
+    slot: jax.Array
+    """Index of each limb joint in the configuration vector (n_q in padding). Shape: (B, L)."""
+
+    def tables(self):
+        return (self.g_r, self.g_t, self.axis, self.jtype, self.lower, self.upper)
+
+    def contact(self, qc: jax.Array | None = None) -> jax.Array:
+        """Contact point in the root-link frame at limb joints ``qc`` (default: the start). Shape: (B, 3)."""
+        p, _ = _chain_point(self.g_r, self.g_t, self.axis, self.jtype, self.q if qc is None else qc)
+        return p
+
+
+def limb_chains(arrays: RobotArrays, q0: jax.Array, ee: jax.Array) -> LimbChains:
+    """:class:`LimbChains` of end effectors ``ee (B,)`` from configurations ``q0 (B, n_q)`` (traceable)."""
+    q0_bl = jnp.asarray(q0, arrays.origin.dtype).T
+    ee = jnp.asarray(ee, jnp.int32)
     g_r, g_t = chain_segments(arrays, q0_bl, ee)
     qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
-    # Batch-first for the iterations (see _chain_point).
-    tables = (
-        jnp.transpose(g_r, (3, 2, 0, 1)),
-        jnp.transpose(g_t, (2, 1, 0)),
-        jnp.transpose(axis, (2, 1, 0)),
-        jtype.T,
-        lo.T,
-        hi.T,
+    return LimbChains(
+        g_r=jnp.transpose(g_r, (3, 2, 0, 1)),
+        g_t=jnp.transpose(g_t, (2, 1, 0)),
+        axis=jnp.transpose(axis, (2, 1, 0)),
+        jtype=jtype.T,
+        lower=lo.T,
+        upper=hi.T,
+        q=qc0.T,
+        slot=jnp.asarray(arrays.chain_q)[ee],
     )
-    qc0 = qc0.T
-    p0, _ = _chain_point(*tables[:4], qc0)
-    goal = jnp.where(finite[:, None], local, p0)  # masked lanes aim at where they already are
+
+
+def solve_limb_chains(
+    chains: LimbChains,
+    goal: jax.Array,
+    tol,
+    damping,
+    max_step=0.3,
+    *,
+    max_iters: int,
+    early_exit: bool = True,
+    restarts: int = 0,
+):
+    """The iterations of :func:`solve_ik` on prepared chains (traceable; call it inside a jit).
+
+    ``goal (B, 3)`` contact-point targets in the root-link frame; non-finite
+    goals are masked. Returns limb joints ``(B, L)``, the error ``(B,)`` (inf
+    for masked lanes) and the converged flag ``(B,)``.
+    """
+    dt = chains.q.dtype
+    tables = chains.tables()
+    qc0 = chains.q
+    finite = jnp.all(jnp.isfinite(goal), axis=1)
+    p0 = chains.contact()
+    goal = jnp.where(finite[:, None], goal, p0)  # masked lanes aim at where they already are
     lam2 = jnp.asarray(damping, dt) ** 2
-    b = q0.shape[0]
+    tol = jnp.asarray(tol, dt)
+    max_step = jnp.asarray(max_step, dt)
+    b = qc0.shape[0]
     opts = (tol, lam2, max_step)
     inf = jnp.full((b,), jnp.inf, dt)
     lanes_of = lambda lanes: jax.tree.map(lambda a: a[lanes], tables)  # noqa: E731
@@ -240,10 +284,41 @@ def _solve_ik(
         qc = jnp.where(better[:, None], q_r, qc)
         err = jnp.where(better, err_r, err)
     converged = finite & (err <= tol)
-    err = jnp.where(finite, err, jnp.inf)
+    return qc, jnp.where(finite, err, jnp.inf), converged
+
+
+@partial(jax.jit, static_argnames=("max_iters", "early_exit", "restarts"))
+def _solve_ik(
+    arrays: RobotArrays,
+    q0: jnp.ndarray,
+    ee: jnp.ndarray,
+    target: jnp.ndarray,
+    root: jnp.ndarray,
+    tol,
+    damping,
+    max_step,
+    *,
+    max_iters: int,
+    early_exit: bool,
+    restarts: int = 0,
+) -> IKResult:
+    rr, rt = pose_to_rt(root.T)
+    # Work in the root-link frame: the root is fixed, so the chain segments are constants.
+    local = mtv(rr, target.T - rt).T  # (B, 3)
+    chains = limb_chains(arrays, q0, ee)
+    qc, err, converged = solve_limb_chains(
+        chains,
+        local,
+        tol,
+        damping,
+        max_step,
+        max_iters=max_iters,
+        early_exit=early_exit,
+        restarts=restarts,
+    )
     # Scatter the chain back into the full configuration (padded slots write to a dropped row).
     cols = jnp.arange(q0.shape[0])[None]
-    q = padded_q(q0_bl).at[arrays.chain_q[ee].T, cols].set(qc.T)[:-1].T
+    q = padded_q(q0.T).at[chains.slot.T, cols].set(qc.T)[:-1].T
     return IKResult(q=q, err=err, converged=converged)
 
 
