@@ -176,12 +176,13 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     import pytorch_kinematics as pk
     import torch
 
-    from afford_jax.robot._ik import _solve_ik
+    from afford_jax.robot._ik import _solve_ik_impl
 
     # Zero contact offsets: both solvers aim at the contact link's origin.
     arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))
     kernel = jax.jit(
-        lambda *a: _solve_ik(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS)
+        lambda *a: _solve_ik_impl(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS),
+        compiler_options={"xla_cpu_use_fusion_emitters": False},  # as solve_ik's top-level jit
     )
     chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
     out = []

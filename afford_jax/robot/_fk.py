@@ -24,8 +24,6 @@ small broadcast patterns the newer fusion emitters produce code 2-4x slower.
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -146,8 +144,12 @@ def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
     return q, root
 
 
-@partial(jax.jit, compiler_options=_COMPILER_OPTIONS)
-def _fk_links(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _traced(*xs) -> bool:
+    """Whether any argument is being traced (a caller's jit): nested jits take no compiler options."""
+    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(xs))
+
+
+def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
     b, n = q.shape[0], arrays.n_links
     if b == 0:
         return jnp.zeros((0, n, 4, 4), q.dtype)
@@ -162,14 +164,20 @@ def _fk_links(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.nda
     return out[:b]
 
 
+_fk_links = jax.jit(_fk_links_impl, compiler_options=_COMPILER_OPTIONS)
+
+
 def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
-    """World transforms of all links for ``q (B, n_q)`` and root poses ``root (B, 7)``. Shape: (B, n_links, 4, 4)."""
+    """World transforms of all links for ``q (B, n_q)`` and root poses ``root (B, 7)``. Shape: (B, n_links, 4, 4).
+
+    Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
+    """
     dt = arrays.origin.dtype
-    return _fk_links(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
+    fn = _fk_links_impl if _traced(arrays, q, root) else _fk_links
+    return fn(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
 
 
-@partial(jax.jit, compiler_options=_COMPILER_OPTIONS)
-def _contact_points(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
     b = q.shape[0]
     if b == 0:
         return jnp.zeros((0, len(arrays.paths), 3), q.dtype)
@@ -189,7 +197,14 @@ def _contact_points(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> j
     return jnp.transpose(p, (0, 3, 1, 2)).reshape(bp, len(ends), 3)[:b]
 
 
+_contact_points = jax.jit(_contact_points_impl, compiler_options=_COMPILER_OPTIONS)
+
+
 def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
-    """World contact points of the end effectors (EE_NAMES order) for ``q (B, n_q)``, ``root (B, 7)``. Shape: (B, 4, 3)."""
+    """World contact points of the end effectors (EE_NAMES order) for ``q (B, n_q)``, ``root (B, 7)``. Shape: (B, 4, 3).
+
+    Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
+    """
     dt = arrays.origin.dtype
-    return _contact_points(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
+    fn = _contact_points_impl if _traced(arrays, q, root) else _contact_points
+    return fn(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))

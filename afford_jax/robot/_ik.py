@@ -18,8 +18,6 @@ Explicit leading batch axis ``B``.
 
 from __future__ import annotations
 
-from functools import partial
-
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
@@ -28,7 +26,7 @@ import numpy as np
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
-from afford_jax.robot._fk import padded_q
+from afford_jax.robot._fk import _traced, padded_q
 from afford_jax.robot._transforms import mtv, pose_to_rt, safe_norm
 
 
@@ -287,8 +285,7 @@ def solve_limb_chains(
     return qc, jnp.where(finite, err, jnp.inf), converged
 
 
-@partial(jax.jit, static_argnames=("max_iters", "early_exit", "restarts"))
-def _solve_ik(
+def _solve_ik_impl(
     arrays: RobotArrays,
     q0: jnp.ndarray,
     ee: jnp.ndarray,
@@ -320,6 +317,17 @@ def _solve_ik(
     cols = jnp.arange(q0.shape[0])[None]
     q = padded_q(q0.T).at[chains.slot.T, cols].set(qc.T)[:-1].T
     return IKResult(q=q, err=err, converged=converged)
+
+
+_STATICS = ("max_iters", "early_exit", "restarts")
+# Nestable (no compiler options), for callers that trace the solver into their own kernels.
+_solve_ik = jax.jit(_solve_ik_impl, static_argnames=_STATICS)
+# Top-level calls: XLA CPU's classic loop emitters run these iterations faster (see _fk.py).
+_solve_ik_top = jax.jit(
+    _solve_ik_impl,
+    static_argnames=_STATICS,
+    compiler_options={"xla_cpu_use_fusion_emitters": False},
+)
 
 
 def solve_ik(
@@ -359,7 +367,12 @@ def solve_ik(
     if restarts and not early_exit:
         raise ValueError("restarts need early_exit=True (restarts run in while loops)")
     dt = arrays.origin.dtype
-    return _solve_ik(
+    fn = (
+        _solve_ik
+        if _traced(arrays, q0, ee, target, root, tol, damping, max_step)
+        else _solve_ik_top
+    )
+    return fn(
         arrays,
         jnp.asarray(q0, dt),
         jnp.asarray(ee, jnp.int32),
