@@ -83,27 +83,49 @@ def _rotation(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
     )
 
 
-def _chain_point(g_r, g_t, axis, jtype, qc):
+def _expand(g_r, g_t, axis):
+    """Per-joint terms of ``Rot(a, θ) G``: ``G + sin θ [a]× G + (1 - cos θ) [a]×² G``, batch-first.
+
+    ``g_r (B, L+1, 3, 3)``, ``g_t (B, L+1, 3)``, ``axis (B, L, 3)``. Returns the
+    base ``(r0, t0)`` and for each joint ``(m0, m1, m2)`` (B, L, 3, 3) and
+    ``(v0, v1, v2)`` (B, L, 3), so an iteration builds each joint's motion
+    times its following segment element-wise and needs one 3x3 product per joint.
+    """
+    rg, tg = g_r[:, 1:], g_t[:, 1:]
+
+    def cross_cols(m):  # [a]× m for (B, L, 3, 3): the axis crossed with each column
+        return jnp.swapaxes(jnp.cross(axis[:, :, None, :], jnp.swapaxes(m, -1, -2)), -1, -2)
+
+    m1 = cross_cols(rg)
+    v1 = jnp.cross(axis, tg)
+    return g_r[:, 0], g_t[:, 0], (rg, m1, cross_cols(m1)), (tg, v1, jnp.cross(axis, v1))
+
+
+def _chain_point(chain, qc):
     """Contact point (B, 3) and Jacobian (B, L, 3) of chains, batch-first.
 
+    ``chain = (r0, t0, (m0, m1, m2), (v0, v1, v2), axis, jtype)`` from :func:`_expand`.
     The iteration runs batch-first with ``einsum`` contractions: on XLA CPU this
     is about ten times faster than the batch-last element-wise form used for
     the one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
     against 605 ms).
     """
-    r, t = g_r[:, 0], g_t[:, 0]
+    r, t, (m0, m1, m2), (v0, v1, v2), axis, jtype = chain
+    n = qc.shape[1]
     origins, axes = [], []
-    for k in range(qc.shape[1]):
+    for k in range(n):
         ax = axis[:, k]
         origins.append(t)
         axes.append(jnp.einsum("bij,bj->bi", r, ax))  # the axis is unchanged by its own rotation
-        rev = jtype[:, k] == 1
-        m = _rotation(ax, jnp.where(rev, qc[:, k], 0.0))
-        shift = jnp.where(jtype[:, k] == 2, qc[:, k], 0.0)
-        t = t + jnp.einsum("bij,bj->bi", r, ax * shift[:, None])
-        r = jnp.einsum("bij,bjk->bik", r, m)
-        t = t + jnp.einsum("bij,bj->bi", r, g_t[:, k + 1])
-        r = jnp.einsum("bij,bjk->bik", r, g_r[:, k + 1])
+        th = jnp.where(jtype[:, k] == 1, qc[:, k], 0.0)
+        sn, vs = jnp.sin(th)[:, None], (1.0 - jnp.cos(th))[:, None]
+        shift = jnp.where(jtype[:, k] == 2, qc[:, k], 0.0)[:, None]
+        # Joint motion then the constant segment after it: t += R (shift a + Rot G_t), R = R Rot G_r.
+        w = v0[:, k] + sn * v1[:, k] + vs * v2[:, k] + shift * ax
+        t = t + jnp.einsum("bij,bj->bi", r, w)
+        if k + 1 < n:  # the rotation after the last joint is not needed for the point
+            m = m0[:, k] + sn[..., None] * m1[:, k] + vs[..., None] * m2[:, k]
+            r = jnp.einsum("bij,bjk->bik", r, m)
     o = jnp.stack(origins, 1)
     z = jnp.stack(axes, 1)
     jac = jnp.where(
@@ -131,11 +153,11 @@ def _restart_fractions(r: int, n: int) -> np.ndarray:
 
 def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, early_exit: bool):
     """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put."""
-    g_r, g_t, axis, jtype, lo, hi = tables
+    chain, lo, hi = tables
     eye = jnp.eye(3, dtype=qc.dtype)
 
     def step(qc, done, prev):
-        p, jac = _chain_point(g_r, g_t, axis, jtype, qc)
+        p, jac = _chain_point(chain, qc)
         e = goal - p
         err = safe_norm(e.T)
         stalled = (err > tol) & (jnp.abs(prev - err) < _STALL)
@@ -163,7 +185,7 @@ def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, ea
 
 
 def _residual(tables, goal, qc):
-    p, _ = _chain_point(*tables[:4], qc)
+    p, _ = _chain_point(tables[0], qc)
     return safe_norm((goal - p).T)
 
 
@@ -195,11 +217,13 @@ class LimbChains:
     """Index of each limb joint in the configuration vector (n_q in padding). Shape: (B, L)."""
 
     def tables(self):
-        return (self.g_r, self.g_t, self.axis, self.jtype, self.lower, self.upper)
+        """((chain terms of :func:`_expand`), lower, upper) for the iterations."""
+        r0, t0, m, v = _expand(self.g_r, self.g_t, self.axis)
+        return (r0, t0, m, v, self.axis, self.jtype), self.lower, self.upper
 
     def contact(self, qc: jax.Array | None = None) -> jax.Array:
         """Contact point in the root-link frame at limb joints ``qc`` (default: the start). Shape: (B, 3)."""
-        p, _ = _chain_point(self.g_r, self.g_t, self.axis, self.jtype, self.q if qc is None else qc)
+        p, _ = _chain_point(self.tables()[0], self.q if qc is None else qc)
         return p
 
 
@@ -242,7 +266,7 @@ def solve_limb_chains(
     tables = chains.tables()
     qc0 = chains.q
     finite = jnp.all(jnp.isfinite(goal), axis=1)
-    p0 = chains.contact()
+    p0, _ = _chain_point(tables[0], qc0)
     goal = jnp.where(finite[:, None], goal, p0)  # masked lanes aim at where they already are
     lam2 = jnp.asarray(damping, dt) ** 2
     tol = jnp.asarray(tol, dt)
@@ -272,7 +296,7 @@ def solve_limb_chains(
 
         def attempt(lanes, valid, frac=frac):
             t = lanes_of(lanes)
-            qs = t[4] + (t[5] - t[4]) * frac
+            qs = t[1] + (t[2] - t[1]) * frac
             q_r, _, _ = _iterate(t, goal[lanes], qs, ~valid, inf[lanes], *opts, max_iters, True)
             return q_r, _residual(t, goal[lanes], q_r)
 
