@@ -167,3 +167,50 @@ def test_bad_input_and_nan_queries(cloud):
     empty = build_index(np.zeros((0, 3)), None, cell_size=0.25)
     res = radius_query_jit(empty, q[:3], 0.2, max_candidates=4)
     assert np.all(np.asarray(res.idx) == -1)
+
+
+def _ranked_reference(pts, e, q, radius, m):
+    """Algorithm 3's ranking from cKDTree neighbour lists: (score desc, index asc), float64."""
+    tree = cKDTree(pts.astype(np.float64))
+    out, ambiguous = [], []
+    for i, nb in enumerate(tree.query_ball_point(q.astype(np.float64), radius)):
+        nb = np.asarray(nb, np.int64)
+        d = np.linalg.norm(pts[nb].astype(np.float64) - q[i], axis=1)
+        score = e[nb].astype(np.float64) + (1.0 - d / radius)
+        order = np.lexsort((nb, -score))
+        out.append(nb[order][:m])
+        # float32 kernels: a point within 1e-5 m of the sphere, or two scores within 1e-5 of
+        # each other around the cut, may rank either way
+        s = np.sort(score)[::-1]
+        near_tie = len(s) > 1 and np.min(np.abs(np.diff(s[: m + 1]))) < 1e-5
+        ambiguous.append(bool(np.any(np.abs(d - radius) < 1e-5) or near_tie))
+    return out, np.array(ambiguous)
+
+
+@pytest.mark.parametrize("m", [1, 8])
+def test_ranked_query_matches_sorted_scores(cloud, m):
+    from afford_jax.affordance import ranked_query
+
+    pts, e, q = cloud
+    q = np.vstack([q, np.full((2, 3), np.nan, np.float32)])
+    index = build_index(pts, e, cell_size=0.25)
+    res = jax.jit(lambda i, q, r: ranked_query(i, q, r, max_candidates=m))(
+        index, q, jnp.float32(0.25)
+    )
+    want, ambiguous = _ranked_reference(pts, e, q[:-2], 0.25, m)
+    idx, mask, score = np.asarray(res.idx), np.asarray(res.mask), np.asarray(res.score)
+    checked = 0
+    for i, w in enumerate(want):
+        assert mask[i].sum() == len(w)
+        if ambiguous[i]:
+            continue
+        checked += 1
+        np.testing.assert_array_equal(idx[i, : len(w)], w)
+        d = np.linalg.norm(pts[w].astype(np.float64) - q[i], axis=1)
+        np.testing.assert_allclose(score[i, : len(w)], e[w] + 1.0 - d / 0.25, atol=1e-5)
+        np.testing.assert_array_equal(np.asarray(res.expectation)[i, : len(w)], e[w])
+    assert checked > 300
+    assert not mask[-2:].any() and np.all(idx[-2:] == -1)  # NaN queries: no candidates
+    if m > 1:  # the reduction of m = 1 picks the head of the full ranking
+        best = ranked_query(index, jnp.asarray(q), 0.25, max_candidates=1)
+        np.testing.assert_array_equal(np.asarray(best.idx)[:, 0], idx[:, 0])

@@ -39,10 +39,12 @@ from afford_jax.affordance._geometry import (
 from afford_jax.affordance._grid import (
     GridIndex,
     RadiusResult,
+    RankedResult,
     build_index,
     radius_query,
     radius_query_ckdtree,
     radius_query_jit,
+    ranked_query,
 )
 from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
 from afford_jax.affordance._plot import plot_support
@@ -60,12 +62,14 @@ from afford_jax.affordance._sampling import (
 __all__ = [
     "GridIndex",
     "RadiusResult",
+    "RankedResult",
     "build_index",
     "plot_support",
     "polygon_sdf_numpy",
     "radius_query",
     "radius_query_ckdtree",
     "radius_query_jit",
+    "ranked_query",
     "sample_beliefs_numpy",
     "EFFECTORS",
     "AffordanceParams",

@@ -18,7 +18,7 @@ import jax_dataclasses as jdc
 
 from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
-from afford_jax.affordance import GridIndex, radius_query
+from afford_jax.affordance import GridIndex, ranked_query
 from afford_jax.ngram import NgramTables, score_next
 from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
 
@@ -121,33 +121,43 @@ def _bucket(n: int, lo: int = 16) -> int:
 def _ranked_candidates(
     index: GridIndex, queries: jax.Array, ask: jax.Array, radius: jax.Array, m: int
 ):
-    """Radius search of the ``ask``-ed queries and the ranking of Algorithm 3, lines 13-18.
+    """Algorithm 3, lines 13-18, for the ``ask``-ed queries: the ``m`` best support points.
 
-    score = E + (1 - dist / maxCandDist); invalid slots score -inf. Sorted by
-    score, ties keeping the search's order (by distance, then point index).
-    Returns positions (Q, m, 3), beliefs (Q, m), validity (Q, m).
+    Every point within ``radius`` is scored E + (1 - dist / maxCandDist) and the
+    best ``m`` come in the order (score descending, point index ascending);
+    ``m = 1`` is a reduction, no top-k. Returns positions (Q, m, 3), beliefs
+    (Q, m), validity (Q, m).
     """
     q = queries.shape[0]
 
     def search(lanes, valid):
-        res = radius_query(index, queries[lanes], radius, max_candidates=m)
-        return res.idx, res.dist, res.expectation, res.mask & valid[:, None]
+        res = ranked_query(index, queries[lanes], radius, max_candidates=m)
+        return res.idx, res.expectation, res.mask & valid[:, None]
 
     init = (
         jnp.full((q, m), -1, jnp.int32),
-        jnp.full((q, m), jnp.inf, jnp.float32),
         jnp.zeros((q, m), jnp.float32),
         jnp.zeros((q, m), bool),
     )
-    idx, dist, e, ok = _map_compact(ask, _bucket(q // _QDIV), search, init)
-    score = jnp.where(ok, e + (1.0 - dist / radius), -jnp.inf)
-    _, order = jax.lax.top_k(score, m)  # stable: equal scores keep the lower slot first
-    take = lambda a: jnp.take_along_axis(a, order, axis=1)  # noqa: E731
-    idx = take(idx)
+    idx, e, ok = _map_compact(ask, _bucket(q // _QDIV), search, init)
     if index.points.shape[0] == 0:  # a scene without support of this kind: nothing to gather
-        return jnp.zeros((*idx.shape, 3), jnp.float32), take(e), take(ok)
-    pos = index.points[jnp.maximum(idx, 0)]
-    return pos, take(e), take(ok)
+        return jnp.zeros((*idx.shape, 3), jnp.float32), e, ok
+    return index.points[jnp.maximum(idx, 0)], e, ok
+
+
+def _candidates(data: KernelData, ee_pos: jax.Array, ask: jax.Array, radius, m: int):
+    """Ranked candidates of every (pose, end effector) lane that asks: (B*4, m, 3), (B*4, m), (B*4, m)."""
+    b = ee_pos.shape[0]
+    hp, he, hm = _ranked_candidates(
+        data.hand_index, ee_pos[:, :_HANDS].reshape(-1, 3), ask[:, :_HANDS].reshape(-1), radius, m
+    )
+    fp, fe, fm = _ranked_candidates(
+        data.foot_index, ee_pos[:, _HANDS:].reshape(-1, 3), ask[:, _HANDS:].reshape(-1), radius, m
+    )
+    join = lambda h, f, *t: jnp.concatenate(  # noqa: E731
+        [h.reshape(b, 2, m, *t), f.reshape(b, 2, m, *t)], axis=1
+    ).reshape(b * 4, m, *t)
+    return join(hp, fp, 3), join(he, fe), join(hm, fm)
 
 
 def validate_poses(
@@ -179,38 +189,19 @@ def validate_poses(
     ee_pos = root_pos[:, None, :] + _quat_rotate_rows(data.root_quat, data.contact_local[pose])
     radius = jnp.asarray(max_cand_dist, jnp.float32)
     m = n_candidates
-    hp, he, hm = _ranked_candidates(
-        data.hand_index,
-        ee_pos[:, :_HANDS].reshape(-1, 3),
-        support[:, :_HANDS].reshape(-1),
-        radius,
-        m,
-    )
-    fp, fe, fm = _ranked_candidates(
-        data.foot_index,
-        ee_pos[:, _HANDS:].reshape(-1, 3),
-        support[:, _HANDS:].reshape(-1),
-        radius,
-        m,
-    )
-    cand_pos = jnp.concatenate([hp.reshape(b, 2, m, 3), fp.reshape(b, 2, m, 3)], axis=1).reshape(
-        b * 4, m, 3
-    )
-    cand_e = jnp.concatenate([he.reshape(b, 2, m), fe.reshape(b, 2, m)], axis=1).reshape(b * 4, m)
-    cand_ok = jnp.concatenate([hm.reshape(b, 2, m), fm.reshape(b, 2, m)], axis=1).reshape(b * 4, m)
-
+    # The best-ranked candidate of every contact first (a reduction); the full ranking only for
+    # the contacts whose best candidate IK cannot reach.
+    best_pos, best_e, best_ok = _candidates(data, ee_pos, support, radius, 1)
     # IK of the sorted loop (Algorithm 3, lines 21-28) in two passes over compacted lanes:
     # every contact tries its best-ranked candidate; contacts whose best failed try the
     # others. The answer is the best-ranked candidate whose IK converges, as in the loop.
     row = (4 * pose[:, None] + jnp.arange(4, dtype=pose.dtype)[None]).reshape(-1)  # (B*4,)
-    need = support.reshape(-1) & cand_ok[:, 0]
+    need = support.reshape(-1) & best_ok[:, 0]
     n_l = data.chains.q.shape[1]
 
-    def ik(lane, rank, valid):
+    def ik(lane, target, valid):
         chains = jax.tree.map(lambda a: a[row[lane]], data.chains)
-        goal = _quat_rotate_rows(
-            _quat_conj(data.root_quat), cand_pos[lane, rank] - root_pos[lane // 4]
-        )
+        goal = _quat_rotate_rows(_quat_conj(data.root_quat), target - root_pos[lane // 4])
         qc, _, conv = solve_limb_chains(chains, goal, ik_tol, ik_damping, max_iters=ik_iters)
         return conv & valid, qc
 
@@ -218,15 +209,23 @@ def validate_poses(
     conv0, qc_0 = _map_compact(
         need,
         _bucket(b * 4 // _IKDIV, 32),
-        lambda ln, ok: ik(ln, jnp.zeros_like(ln), ok),
+        lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
         (jnp.zeros(b * 4, bool), chain_q0),
     )
-    rest = ((need & ~conv0)[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
+    retry = need & ~conv0
+    if m > 1:
+        cand_pos, cand_e, cand_ok = _candidates(data, ee_pos, retry.reshape(b, 4), radius, m)
+        # Rank 0 of the full ranking is the candidate already tried.
+        cand_pos = cand_pos.at[:, 0].set(best_pos[:, 0])
+        cand_e = cand_e.at[:, 0].set(best_e[:, 0])
+    else:
+        cand_pos, cand_e = best_pos, best_e
+    rest = (retry[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
     convr, qc_r = (
         _map_compact(
             rest,
             _bucket(b * 4 // _IK2DIV, 32),
-            lambda ln, ok: ik(ln // (m - 1), 1 + ln % (m - 1), ok),
+            lambda ln, ok: ik(ln // (m - 1), cand_pos[ln // (m - 1), 1 + ln % (m - 1)], ok),
             (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
         )
         if m > 1

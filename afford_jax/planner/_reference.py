@@ -8,9 +8,9 @@ scipy's ``cKDTree.query_ball_point`` for the radius search, a Python
 the scalar IK (batch of one) per candidate. It is the oracle for the exact
 mode of :func:`afford_jax.planner.plan_path` and the baseline of its speed-up.
 
-Like the kernel, it considers the ``max_candidates`` nearest support points
-within ``maxCandDist`` (the kernel's static capacity), ranked by
-E + (1 - dist / maxCandDist).
+Like the kernel, it ranks every support point within ``maxCandDist`` by
+E + (1 - dist / maxCandDist) and tries IK on the best ``max_candidates`` (the
+kernel's static capacity) in that order.
 """
 
 from __future__ import annotations
@@ -74,17 +74,16 @@ class ReferencePlanner:
             near, d = near[keep], d[keep]
             if near.size == 0:
                 return None
-            first = np.lexsort((near, d))[: p.max_candidates]  # the nearest, ties by index
-            scored = [
+            # Algorithm 3's ranking of every candidate within maxCandDist, best first (ties by
+            # point index); the first max_candidates are tried, as in the kernel.
+            scored = sorted(
                 (
-                    float(cloud.expectation[near[i]]) + (1.0 - float(d[i]) / p.max_cand_dist),
-                    rank,
-                    near[i],
+                    -(float(cloud.expectation[i]) + (1.0 - float(di) / p.max_cand_dist)),
+                    int(i),
                 )
-                for rank, i in enumerate(first)
-            ]
-            scored.sort(key=lambda t: (-t[0], t[1]))
-            for _, _, idx in scored:
+                for i, di in zip(near, d, strict=True)
+            )[: p.max_candidates]
+            for _, idx in scored:
                 target = cloud.points[idx]
                 res = robot.ik(
                     q[None],
