@@ -24,6 +24,12 @@ are exact unless more than M + 1 points share the M-th distance. ``radius`` is
 traced; a radius above ``reach * cell_size`` cannot be answered by the static
 neighbourhood: the host wrapper raises, and a traced one is clamped to
 ``reach * cell_size`` (documented, never silent on the host).
+
+:func:`ranked_query` answers the planner's question over the same slices:
+the best ``M`` points within the radius by E + (1 - dist / radius) (Algorithm
+3's candidate score), in (score, point index) order; ``M = 1`` is a pair of
+float reductions, no top-k. It runs the batch in one piece (the planner's
+batches are a few hundred compacted queries).
 """
 
 from __future__ import annotations
