@@ -233,17 +233,18 @@ def plan_path(
         model.translation.table, np.float32
     )  # distances add up on the host, in float64
     kernel_s = host_s = 0.0
-    extractions = 0
+    since_prune = 0  # iterations since the last pruning (Algorithm 1 prunes every prunePeriod)
     exe = None
     while True:
         t_host = time.perf_counter()
         reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
         if reason is not None:
             return finish(False, reason, None, nodes, kernel_s, host_s)
-        extractions += 1
         frontier = [heapq.heappop(heap)[1] for _ in range(min(k, len(heap)))]
         stats["iterations"] += len(frontier)
-        if extractions % params.prune_period == 0:
+        since_prune += len(frontier)
+        if since_prune >= params.prune_period:  # a frontier of K paths counts K iterations
+            since_prune = 0
             prune_dist = min(nodes.distance[frontier[0]], task.distance) - params.prune_thresh
             heap = [e for e in heap if nodes.distance[e[1]] >= prune_dist]
             heapq.heapify(heap)
@@ -256,7 +257,7 @@ def plan_path(
                 host_s += time.perf_counter() - t_host
                 return finish(True, None, nid, nodes, kernel_s, host_s)
         if frontier == [0]:
-            extractions = 0  # the empty path is no iteration of Algorithm 1
+            since_prune = 0  # the empty path is no iteration of Algorithm 1
             stats["iterations"] = 0
         hist = np.full((k, n_hist), -1, np.int32)
         last = np.zeros(k, np.int32)
