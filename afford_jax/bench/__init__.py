@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.metadata
 import json
 import os
 import platform
@@ -104,7 +105,10 @@ def versions() -> dict[str, str]:
     ):
         try:
             mod = importlib.import_module(name)
-            out[name] = str(getattr(mod, "__version__", "?"))
+            version = getattr(mod, "__version__", None)
+            if version is None:  # e.g. pytorch_kinematics: the distribution's metadata knows it
+                version = importlib.metadata.version(name.replace("_", "-"))
+            out[name] = str(version)
         except Exception:  # noqa: BLE001 - a missing optional package is reported, not fatal
             out[name] = "missing"
     return out
