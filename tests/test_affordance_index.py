@@ -214,3 +214,23 @@ def test_ranked_query_matches_sorted_scores(cloud, m):
     if m > 1:  # the reduction of m = 1 picks the head of the full ranking
         best = ranked_query(index, jnp.asarray(q), 0.25, max_candidates=1)
         np.testing.assert_array_equal(np.asarray(best.idx)[:, 0], idx[:, 0])
+
+
+def test_bucketed_index_has_power_of_four_shapes_and_the_same_answers(cloud):
+    from afford_jax.affordance import ranked_query
+
+    pts, e, q = cloud
+    plain = build_index(pts, e, cell_size=0.25)
+    padded = build_index(pts, e, cell_size=0.25, bucket=True)
+    for a in (padded.points, padded.sorted_points, padded.cell_start):
+        n = a.shape[-1] if a.ndim == 1 or a is padded.sorted_points else a.shape[0]
+        assert n & (n - 1) == 0 and n.bit_length() % 2 == 1  # 4^k
+    assert padded.stats["n_points"] == plain.stats["n_points"] == len(pts)
+    # a smaller cloud of a similar size buckets to the same shapes
+    other = build_index(pts[:-300], e[:-300], cell_size=0.25, bucket=True)
+    assert jax.tree.map(jnp.shape, other) == jax.tree.map(jnp.shape, padded)
+    for fn in (radius_query, ranked_query):
+        a = jax.jit(lambda i, q, fn=fn: fn(i, q, 0.25, max_candidates=M))(plain, q)
+        b = jax.jit(lambda i, q, fn=fn: fn(i, q, 0.25, max_candidates=M))(padded, q)
+        for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
+            np.testing.assert_array_equal(np.asarray(x), np.asarray(y))

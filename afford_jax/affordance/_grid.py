@@ -42,6 +42,8 @@ import jax_dataclasses as jdc
 import numpy as np
 from jax import Array
 
+from afford_jax.affordance._geometry import next_pow2
+
 # Coordinates of padded slots: far from any query, finite so squared distances stay finite.
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
@@ -60,9 +62,9 @@ class GridIndex:
     """Points sorted by grid cell (compressed rows), with each cell's start offset."""
 
     points: Array
-    """The indexed points, input order. Shape: (N, 3)."""
+    """The indexed points, input order (then far-away pad rows when built with ``bucket``). Shape: (N, 3)."""
     expectation: Array
-    """E(Theta_Support) of each point. Shape: (N,)."""
+    """E(Theta_Support) of each point (0 in pad rows). Shape: (N,)."""
     sorted_points: Array
     """Coordinates in cell order, x/y/z rows, then ``row_len`` pad columns of 1e9. Shape: (3, K + L)."""
     sorted_index: Array
@@ -81,6 +83,8 @@ class GridIndex:
     """Points left out because their cell was full. Shape: ()."""
     index_s: Array
     """Host seconds spent building the index (Table I's octree column). Shape: ()."""
+    n_points: Array
+    """Number of indexed points (pad rows excluded). Shape: ()."""
     reach: jdc.Static[int] = 1
     """Neighbourhood half-width in cells (1: 3 x 3 rows in y, z)."""
     row_len: jdc.Static[int] = 8
@@ -94,7 +98,7 @@ class GridIndex:
             "cell_capacity": int(self.row_len),
             "n_cells": int(self.cell_start.shape[0] - 1),
             "dropped": int(self.dropped),
-            "n_points": int(self.points.shape[0]),
+            "n_points": int(self.n_points),
         }
 
 
@@ -114,17 +118,28 @@ class RadiusResult:
     """Number of points within the radius (may exceed M). Shape: (Q,)."""
 
 
+def _bucket_size(k: int) -> int:
+    """A power of four >= k, at least 4096: coarse steps, so similar scenes share shapes."""
+    n = max(next_pow2(k), 4096)
+    return n if n.bit_length() % 2 == 1 else 2 * n
+
+
 def build_index(
     points: np.ndarray,
     expectation: np.ndarray | None = None,
     cell_size: float = 0.25,
     *,
     cell_capacity: int | None = None,
+    bucket: bool = False,
 ) -> GridIndex:
     """Sort ``points (N, 3)`` into a :class:`GridIndex` with cells of ``cell_size`` (>= the query radius).
 
     ``cell_capacity`` caps the points kept per cell (``cell_size / 4`` in x,
-    ``cell_size`` in y and z); the rest are counted in ``dropped``.
+    ``cell_size`` in y and z); the rest are counted in ``dropped``. ``bucket``
+    pads the point, slot and cell arrays to powers of four (far-away points of
+    E = 0, never within a query's radius), so indexes of scenes of similar
+    size have equal shapes and a kernel that takes them compiles once; the
+    answers are the same.
     """
     t0 = time.perf_counter()
     pts = np.asarray(points, dtype=np.float32)
@@ -186,17 +201,27 @@ def build_index(
         raise ValueError(
             f"index of {kept} points is too large; raise cell_size or cap cell_capacity"
         )
-    sorted_points = np.full((3, kept + row_len), _PAD, np.float32)
+    grow = _bucket_size if bucket else (lambda k: k)  # noqa: E731
+    n_slots = grow(kept + row_len)
+    sorted_points = np.full((3, n_slots), _PAD, np.float32)
     sorted_points[:, :kept] = pts[order].T
-    sorted_index = np.full(kept + row_len, -1, np.int32)
+    sorted_index = np.full(n_slots, -1, np.int32)
     sorted_index[:kept] = order
-    sorted_e = np.zeros(kept + row_len, np.float32)
+    sorted_e = np.zeros(n_slots, np.float32)
     sorted_e[:kept] = e[order]
+    cell_start = np.concatenate(
+        [cell_start, np.full(grow(len(cell_start)) - len(cell_start), kept, np.int64)]
+    )  # entries past the last cell are never read
+    n_rows = grow(max(n, 1)) if bucket else n
+    pts_out = np.full((n_rows, 3), _PAD, np.float32)
+    pts_out[:n] = pts
+    e_out = np.zeros(n_rows, np.float32)
+    e_out[:n] = e
     dropped = int(n - kept)
     index_s = time.perf_counter() - t0
     return GridIndex(
-        points=jnp.asarray(pts),
-        expectation=jnp.asarray(e),
+        points=jnp.asarray(pts_out),
+        expectation=jnp.asarray(e_out),
         sorted_points=jnp.asarray(sorted_points),
         sorted_index=jnp.asarray(sorted_index),
         sorted_expectation=jnp.asarray(sorted_e),
@@ -206,6 +231,7 @@ def build_index(
         dims=jnp.asarray(dims.astype(np.int32)),
         dropped=jnp.asarray(dropped, jnp.int32),
         index_s=jnp.asarray(index_s, jnp.float32),
+        n_points=jnp.asarray(n, jnp.int32),
         reach=1,
         row_len=row_len,
     )

@@ -61,8 +61,9 @@ def perceive(
     hand = support_affordances(prims, effector="hand", lam=lam)
     foot = support_affordances(prims, effector="foot", lam=lam)
     t0 = time.perf_counter()
-    hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size)
-    foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size)
+    # Bucketed shapes: scenes of similar size share the compiled expansion kernel.
+    hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size, bucket=True)
+    foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size, bucket=True)
     index_s = time.perf_counter() - t0
     stats = {
         "primitive_s": extraction_s,
