@@ -26,7 +26,7 @@ from afford_jax.planner import (
 )
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
-FRONTIER = 16
+FRONTIER = 8  # the fastest beam on the Table I configurations (measured against 4, 16 and 32)
 
 
 def _configs(quick: bool):
