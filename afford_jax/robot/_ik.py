@@ -184,6 +184,21 @@ def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, ea
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
 
 
+def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool):
+    """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST."""
+    b = qc.shape[0]
+    if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
+        return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit)[0]
+    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True)
+
+    def tail(lanes, valid):
+        qc, done, prev = (a[lanes] for a in state)
+        t = jax.tree.map(lambda a: a[lanes], tables)
+        return _iterate(t, goal[lanes], qc, done | ~valid, prev, *opts, max_iters - _FIRST, True)
+
+    return map_compact(~state[1], bucket(b // 4), tail, state)[0]
+
+
 def _residual(tables, goal, qc):
     p, _ = _chain_point(tables[0], qc)
     return safe_norm((goal - p).T)
@@ -276,19 +291,7 @@ def solve_limb_chains(
     inf = jnp.full((b,), jnp.inf, dt)
     lanes_of = lambda lanes: jax.tree.map(lambda a: a[lanes], tables)  # noqa: E731
 
-    if early_exit and b >= _STAGE_MIN and max_iters > _FIRST:
-        state = _iterate(tables, goal, qc0, ~finite, inf, *opts, _FIRST, True)
-
-        def tail(lanes, valid):
-            qc, done, prev = (a[lanes] for a in state)
-            rest = max_iters - _FIRST
-            return _iterate(
-                lanes_of(lanes), goal[lanes], qc, done | ~valid, prev, *opts, rest, True
-            )
-
-        qc, _, _ = map_compact(~state[1], bucket(b // 4), tail, state)
-    else:
-        qc, _, _ = _iterate(tables, goal, qc0, ~finite, inf, *opts, max_iters, early_exit)
+    qc = _staged(tables, goal, qc0, ~finite, inf, opts, max_iters, early_exit)
     err = _residual(tables, goal, qc)
     for r in range(restarts):
         # Lanes that did not converge start again from a fixed spread of limb configurations.
@@ -297,7 +300,7 @@ def solve_limb_chains(
         def attempt(lanes, valid, frac=frac):
             t = lanes_of(lanes)
             qs = t[1] + (t[2] - t[1]) * frac
-            q_r, _, _ = _iterate(t, goal[lanes], qs, ~valid, inf[lanes], *opts, max_iters, True)
+            q_r = _staged(t, goal[lanes], qs, ~valid, inf[lanes], opts, max_iters, True)
             return q_r, _residual(t, goal[lanes], q_r)
 
         pending = finite & ~(err <= tol)
