@@ -150,14 +150,14 @@ def test_ik_does_not_recompile_for_new_values_or_thresholds(robot):
     q0 = np.tile(robot.neutral, (n, 1))
     targets = robot.contact_points(q0, root)[np.arange(n), ee] + rng.normal(0, 0.05, (n, 3))
     solve_ik(robot.arrays, q0, ee, targets, root, 1e-3, 0.02, 0.3, max_iters=16)
-    before = _solve_ik._cache_size()
+    before = _solve_ik.top._cache_size()  # top-level calls run the optioned executable
     for tol, damping, step in ((2e-3, 0.05, 0.2), (5e-4, 0.01, 0.4)):
         q0 = q0 + rng.normal(0, 0.01, q0.shape)
         targets = targets + rng.normal(0, 0.01, targets.shape)
         jax.block_until_ready(
             solve_ik(robot.arrays, q0, ee, targets, root, tol, damping, step, max_iters=16)
         )
-    assert _solve_ik._cache_size() == before
+    assert _solve_ik.top._cache_size() == before
 
 
 def test_batch_4096_lanes_agree_with_batch_1(robot):

@@ -101,7 +101,7 @@ def _fk_records(robot, chain32, root7, batches) -> list[dict]:
         q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
         root = np.tile(root7, (b, 1)).astype(np.float32)
         compile_s, run_s, ours = time_jitted(
-            _fk_links, robot.arrays, jnp.asarray(q), jnp.asarray(root)
+            _fk_links.top, robot.arrays, jnp.asarray(q), jnp.asarray(root)
         )
         th = torch.as_tensor(q[:, order])
         with torch.no_grad():
@@ -176,13 +176,14 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     import pytorch_kinematics as pk
     import torch
 
-    from afford_jax.robot._ik import _solve_ik_impl
+    from afford_jax.robot._ik import _solve_ik
+    from afford_jax.robot._jit import CPU_OPTIONS
 
     # Zero contact offsets: both solvers aim at the contact link's origin.
     arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))
-    kernel = jax.jit(
-        lambda *a: _solve_ik_impl(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS),
-        compiler_options={"xla_cpu_use_fusion_emitters": False},  # as solve_ik's top-level jit
+    kernel = jax.jit(  # the static options bound; compiled as solve_ik's top-level jit is
+        lambda *a: _solve_ik.fn(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS),
+        compiler_options=CPU_OPTIONS,
     )
     chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
     out = []

@@ -52,7 +52,7 @@ def main(args: argparse.Namespace) -> int:
     import afford_jax  # noqa: F401  (compilation cache)
     from afford_jax.cli import BadInput
     from afford_jax.robot import EE_NAMES, Robot
-    from afford_jax.robot._ik import _solve_ik_top
+    from afford_jax.robot._ik import _solve_ik
 
     if args.batch < 1:
         raise BadInput(f"--batch must be >= 1, got {args.batch}")
@@ -83,7 +83,7 @@ def main(args: argparse.Namespace) -> int:
         jnp.asarray(0.3, dt),
     )
     t0 = time.perf_counter()
-    compiled = _solve_ik_top.lower(
+    compiled = _solve_ik.top.lower(
         *call, max_iters=64, early_exit=True, restarts=args.restarts
     ).compile()
     compile_s = time.perf_counter() - t0

@@ -24,15 +24,14 @@ small broadcast patterns the newer fusion emitters produce code 2-4x slower.
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from afford_jax.robot._arrays import RobotArrays
+from afford_jax.robot._jit import KernelJit
 from afford_jax.robot._transforms import quat_to_matrix
 
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
-_COMPILER_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
 
 
 def padded_q(q_bl: jnp.ndarray) -> jnp.ndarray:
@@ -144,11 +143,6 @@ def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
     return q, root
 
 
-def _traced(*xs) -> bool:
-    """Whether any argument is being traced (a caller's jit): nested jits take no compiler options."""
-    return any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(xs))
-
-
 def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
     b, n = q.shape[0], arrays.n_links
     if b == 0:
@@ -164,7 +158,7 @@ def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jn
     return out[:b]
 
 
-_fk_links = jax.jit(_fk_links_impl, compiler_options=_COMPILER_OPTIONS)
+_fk_links = KernelJit(_fk_links_impl)
 
 
 def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
@@ -173,8 +167,7 @@ def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
     """
     dt = arrays.origin.dtype
-    fn = _fk_links_impl if _traced(arrays, q, root) else _fk_links
-    return fn(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
+    return _fk_links(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
 
 
 def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
@@ -197,7 +190,7 @@ def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray)
     return jnp.transpose(p, (0, 3, 1, 2)).reshape(bp, len(ends), 3)[:b]
 
 
-_contact_points = jax.jit(_contact_points_impl, compiler_options=_COMPILER_OPTIONS)
+_contact_points = KernelJit(_contact_points_impl)
 
 
 def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
@@ -206,5 +199,4 @@ def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
     """
     dt = arrays.origin.dtype
-    fn = _contact_points_impl if _traced(arrays, q, root) else _contact_points
-    return fn(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
+    return _contact_points(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))

@@ -26,7 +26,8 @@ import numpy as np
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
-from afford_jax.robot._fk import _traced, padded_q
+from afford_jax.robot._fk import padded_q
+from afford_jax.robot._jit import KernelJit
 from afford_jax.robot._transforms import mtv, pose_to_rt, safe_norm
 
 
@@ -346,15 +347,7 @@ def _solve_ik_impl(
     return IKResult(q=q, err=err, converged=converged)
 
 
-_STATICS = ("max_iters", "early_exit", "restarts")
-# Nestable (no compiler options), for callers that trace the solver into their own kernels.
-_solve_ik = jax.jit(_solve_ik_impl, static_argnames=_STATICS)
-# Top-level calls: XLA CPU's classic loop emitters run these iterations faster (see _fk.py).
-_solve_ik_top = jax.jit(
-    _solve_ik_impl,
-    static_argnames=_STATICS,
-    compiler_options={"xla_cpu_use_fusion_emitters": False},
-)
+_solve_ik = KernelJit(_solve_ik_impl, static_argnames=("max_iters", "early_exit", "restarts"))
 
 
 def solve_ik(
@@ -394,12 +387,7 @@ def solve_ik(
     if restarts and not early_exit:
         raise ValueError("restarts need early_exit=True (restarts run in while loops)")
     dt = arrays.origin.dtype
-    fn = (
-        _solve_ik
-        if _traced(arrays, q0, ee, target, root, tol, damping, max_step)
-        else _solve_ik_top
-    )
-    return fn(
+    return _solve_ik(
         arrays,
         jnp.asarray(q0, dt),
         jnp.asarray(ee, jnp.int32),
