@@ -18,12 +18,6 @@ from afford_jax.posemodel import (
     write_mmm,
 )
 from afford_jax.posemodel._kinematics import body_model
-from afford_jax.robot import Robot
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return Robot.load("armar4")
 
 
 @pytest.fixture(scope="module")

@@ -18,12 +18,7 @@ from afford_jax.posemodel import (
     mirror_support,
     synthetic_token_corpus,
 )
-from afford_jax.robot import EE_NAMES, Robot
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return Robot.load("armar4")
+from afford_jax.robot import EE_NAMES
 
 
 @pytest.fixture(scope="module")

@@ -4,21 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import pytorch_kinematics as pk
 import torch
 
 import afford_jax  # noqa: F401  (compilation cache)
 from afford_jax.robot import EE_NAMES, Robot, parse_urdf
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return Robot.load("armar4")
-
-
-@pytest.fixture(scope="module")
-def pk_chain(robot):
-    return pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
 
 
 def _random_q(robot, n, seed):

@@ -7,7 +7,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-import pytorch_kinematics as pk
 import torch
 
 import afford_jax  # noqa: F401  (compilation cache)
@@ -24,16 +23,6 @@ from afford_jax.robot import (
 from afford_jax.robot._cli import fk_targets
 from afford_jax.robot._ik import _solve_ik
 from afford_jax.robot._transforms import matrix_to_quat_np
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return Robot.load("armar4")
-
-
-@pytest.fixture(scope="module")
-def pk_chain(robot):
-    return pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
 
 
 @pytest.fixture(scope="module")

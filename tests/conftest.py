@@ -1,0 +1,21 @@
+"""Fixtures shared by the test modules: the ARMAR-4 model and its pytorch-kinematics reference chain."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def robot():
+    from afford_jax.robot import Robot
+
+    return Robot.load("armar4")
+
+
+@pytest.fixture(scope="session")
+def pk_chain(robot):
+    """float64 pytorch-kinematics chain of the same URDF: the trusted FK/IK reference."""
+    import pytorch_kinematics as pk
+    import torch
+
+    return pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
