@@ -108,14 +108,9 @@ def _quat_rotate_rows(quat: jax.Array, v: jax.Array) -> jax.Array:
     return v + w * t + jnp.cross(jnp.broadcast_to(xyz, v.shape), t)
 
 
-_QDIV, _IKDIV, _IK2DIV = 16, 16, 16  # lanes per compaction pass: 1/16 of the batch
-
-
-def _bucket(n: int, lo: int = 16) -> int:
-    # Compaction capacities: a power of two, so a run compiles few shapes. About a sixteenth of
-    # the lanes per pass: typically a fraction of the slots hold a checked successor with a
-    # contact, and a pass over padding costs as much as one over real lanes.
-    return bucket(n, lo)
+# Compaction capacities (afford_jax._lanes.bucket): a power of two, so a run compiles few shapes.
+# About a sixteenth of the lanes per pass: typically a fraction of the slots hold a checked
+# successor with a contact, and a pass over padding costs as much as one over real lanes.
 
 
 def _ranked_candidates(
@@ -139,7 +134,7 @@ def _ranked_candidates(
         jnp.zeros((q, m), jnp.float32),
         jnp.zeros((q, m), bool),
     )
-    idx, e, ok = _map_compact(ask, _bucket(q // _QDIV), search, init)
+    idx, e, ok = _map_compact(ask, bucket(q // 16), search, init)
     if index.points.shape[0] == 0:  # a scene without support of this kind: nothing to gather
         return jnp.zeros((*idx.shape, 3), jnp.float32), e, ok
     return index.points[jnp.maximum(idx, 0)], e, ok
@@ -208,7 +203,7 @@ def validate_poses(
     chain_q0 = data.chains.q[row]  # (B*4, L)
     conv0, qc_0 = _map_compact(
         need,
-        _bucket(b * 4 // _IKDIV, 32),
+        bucket(b * 4 // 16, 32),
         lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
         (jnp.zeros(b * 4, bool), chain_q0),
     )
@@ -224,7 +219,7 @@ def validate_poses(
     convr, qc_r = (
         _map_compact(
             rest,
-            _bucket(b * 4 // _IK2DIV, 32),
+            bucket(b * 4 // 16, 32),
             lambda ln, ok: ik(ln // (m - 1), cand_pos[ln // (m - 1), 1 + ln % (m - 1)], ok),
             (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
         )
