@@ -85,56 +85,71 @@ def _rotation(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
 
 
 def _expand(g_r, g_t, axis):
-    """Per-joint terms of ``Rot(a, θ) G``: ``G + sin θ [a]× G + (1 - cos θ) [a]×² G``, batch-first.
+    """Per-joint terms of ``Rot(a, θ) G``: ``G + sin θ [a]× G + (1 - cos θ) [a]×² G``.
 
     ``g_r (B, L+1, 3, 3)``, ``g_t (B, L+1, 3)``, ``axis (B, L, 3)``. Returns the
-    base ``(r0, t0)`` and for each joint ``(m0, m1, m2)`` (B, L, 3, 3) and
-    ``(v0, v1, v2)`` (B, L, 3), so an iteration builds each joint's motion
-    times its following segment element-wise and needs one 3x3 product per joint.
+    base ``(r0 (B, 3, 3), t0 (B, 3))`` and for each joint ``(m0, m1, m2)``
+    (L, B, 3, 3) and ``(v0, v1, v2)`` (L, B, 3), joint-major so that the terms of
+    one joint are contiguous: an iteration builds each joint's motion times its
+    following segment element-wise and needs one 3x3 product per joint.
     """
-    rg, tg = g_r[:, 1:], g_t[:, 1:]
+    rg, tg = jnp.swapaxes(g_r[:, 1:], 0, 1), jnp.swapaxes(g_t[:, 1:], 0, 1)
+    ax = jnp.swapaxes(axis, 0, 1)
 
-    def cross_cols(m):  # [a]× m for (B, L, 3, 3): the axis crossed with each column
-        return jnp.swapaxes(jnp.cross(axis[:, :, None, :], jnp.swapaxes(m, -1, -2)), -1, -2)
+    def cross_cols(m):  # [a]× m for (L, B, 3, 3): the axis crossed with each column
+        return jnp.swapaxes(jnp.cross(ax[:, :, None, :], jnp.swapaxes(m, -1, -2)), -1, -2)
 
     m1 = cross_cols(rg)
-    v1 = jnp.cross(axis, tg)
-    return g_r[:, 0], g_t[:, 0], (rg, m1, cross_cols(m1)), (tg, v1, jnp.cross(axis, v1))
+    v1 = jnp.cross(ax, tg)
+    return g_r[:, 0], g_t[:, 0], (rg, m1, cross_cols(m1)), (tg, v1, jnp.cross(ax, v1)), ax
 
 
 def _chain_point(chain, qc):
-    """Contact point (B, 3) and Jacobian (B, L, 3) of chains, batch-first.
+    """Contact point (B, 3) and Jacobian (B, L, 3) of chains at limb joints ``qc (B, L)``.
 
-    ``chain = (r0, t0, (m0, m1, m2), (v0, v1, v2), axis, jtype)`` from :func:`_expand`.
-    The iteration runs batch-first with ``einsum`` contractions: on XLA CPU this
-    is about ten times faster than the batch-last element-wise form used for
-    the one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
-    against 605 ms).
+    ``chain = (r0, t0, (m0, m1, m2), (v0, v1, v2), axis, jtype)`` from
+    :func:`_expand` (per-joint terms, axis ``(L, B, 3)`` and jtype ``(L, B)``
+    joint-major). The iteration runs batch-first with ``einsum`` contractions:
+    on XLA CPU this is about ten times faster than the batch-last element-wise
+    form used for the one-off segment set-up (measured: 1024 lanes x 64
+    iterations, 54 ms against 605 ms); the batched 3x3 dots also keep XLA from
+    fusing one joint's product into the next. Joint-major tables make each
+    joint read one contiguous block instead of a strided slice of every lane's
+    row (at batch 16384 the tables no longer fit in cache).
     """
     r, t, (m0, m1, m2), (v0, v1, v2), axis, jtype = chain
     n = qc.shape[1]
     origins, axes = [], []
     for k in range(n):
-        ax = axis[:, k]
+        ax = axis[k]
         origins.append(t)
         axes.append(jnp.einsum("bij,bj->bi", r, ax))  # the axis is unchanged by its own rotation
-        th = jnp.where(jtype[:, k] == 1, qc[:, k], 0.0)
+        th = jnp.where(jtype[k] == 1, qc[:, k], 0.0)
         sn, vs = jnp.sin(th)[:, None], (1.0 - jnp.cos(th))[:, None]
-        shift = jnp.where(jtype[:, k] == 2, qc[:, k], 0.0)[:, None]
+        shift = jnp.where(jtype[k] == 2, qc[:, k], 0.0)[:, None]
         # Joint motion then the constant segment after it: t += R (shift a + Rot G_t), R = R Rot G_r.
-        w = v0[:, k] + sn * v1[:, k] + vs * v2[:, k] + shift * ax
+        w = v0[k] + sn * v1[k] + vs * v2[k] + shift * ax
         t = t + jnp.einsum("bij,bj->bi", r, w)
         if k + 1 < n:  # the rotation after the last joint is not needed for the point
-            m = m0[:, k] + sn[..., None] * m1[:, k] + vs[..., None] * m2[:, k]
+            m = m0[k] + sn[..., None] * m1[k] + vs[..., None] * m2[k]
             r = jnp.einsum("bij,bjk->bik", r, m)
     o = jnp.stack(origins, 1)
     z = jnp.stack(axes, 1)
+    jt = jtype.T
     jac = jnp.where(
-        (jtype == 1)[..., None],
+        (jt == 1)[..., None],
         jnp.cross(z, t[:, None] - o),
-        jnp.where((jtype == 2)[..., None], z, 0.0),
+        jnp.where((jt == 2)[..., None], z, 0.0),
     )
     return t, jac
+
+
+def _take(tables, lanes):
+    """Rows ``lanes`` of iteration tables (batch axis 0, joint-major terms on axis 1)."""
+    (r0, t0, m, v, axis, jtype), lo, hi = tables
+    jm = lambda a: a[:, lanes]  # noqa: E731
+    chain = (r0[lanes], t0[lanes], tuple(map(jm, m)), tuple(map(jm, v)), jm(axis), jm(jtype))
+    return chain, lo[lanes], hi[lanes]
 
 
 # A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
@@ -194,7 +209,7 @@ def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool
 
     def tail(lanes, valid):
         qc, done, prev = (a[lanes] for a in state)
-        t = jax.tree.map(lambda a: a[lanes], tables)
+        t = _take(tables, lanes)
         return _iterate(t, goal[lanes], qc, done | ~valid, prev, *opts, max_iters - _FIRST, True)
 
     return map_compact(~state[1], bucket(b // 4), tail, state)[0]
@@ -234,8 +249,8 @@ class LimbChains:
 
     def tables(self):
         """((chain terms of :func:`_expand`), lower, upper) for the iterations."""
-        r0, t0, m, v = _expand(self.g_r, self.g_t, self.axis)
-        return (r0, t0, m, v, self.axis, self.jtype), self.lower, self.upper
+        r0, t0, m, v, axis = _expand(self.g_r, self.g_t, self.axis)
+        return (r0, t0, m, v, axis, self.jtype.T), self.lower, self.upper
 
     def contact(self, qc: jax.Array | None = None) -> jax.Array:
         """Contact point in the root-link frame at limb joints ``qc`` (default: the start). Shape: (B, 3)."""
@@ -290,7 +305,6 @@ def solve_limb_chains(
     b = qc0.shape[0]
     opts = (tol, lam2, max_step)
     inf = jnp.full((b,), jnp.inf, dt)
-    lanes_of = lambda lanes: jax.tree.map(lambda a: a[lanes], tables)  # noqa: E731
 
     qc = _staged(tables, goal, qc0, ~finite, inf, opts, max_iters, early_exit)
     err = _residual(tables, goal, qc)
@@ -299,7 +313,7 @@ def solve_limb_chains(
         frac = _restart_fractions(r, qc.shape[1])
 
         def attempt(lanes, valid, frac=frac):
-            t = lanes_of(lanes)
+            t = _take(tables, lanes)
             qs = t[1] + (t[2] - t[1]) * frac
             q_r = _staged(t, goal[lanes], qs, ~valid, inf[lanes], opts, max_iters, True)
             return q_r, _residual(t, goal[lanes], q_r)
