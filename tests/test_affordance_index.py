@@ -83,6 +83,26 @@ def test_ties_by_point_index():
     np.testing.assert_array_equal(np.asarray(res.count), ref.count)
 
 
+@pytest.mark.parametrize("m", [1, 3, 5, 16])
+def test_many_equal_distances_at_the_capacity(m):
+    # more points share the M-th distance than the selection keeps (8 cube corners around a
+    # cell-centred query, 6 faces around a lattice point, ...): the rest go by point index
+    # (a lattice of 1/16 m and queries on a 1/32 m lattice: float32 distances are exact, the ties real)
+    g = np.arange(-4, 5, dtype=np.float32) / 16
+    pts = np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3)
+    pts = pts[np.random.default_rng(2).permutation(len(pts))]
+    base = np.array([[0, 0, 0], [1, 1, 1], [2, 1, 0], [1, 0, 0]], np.float32) / 32
+    # 300 queries: past one chunk, so both a chunk with ties and the batch's tail are answered
+    q = np.vstack([base, np.tile(base, (74, 1)) + np.float32(1 / 16)])
+    index = build_index(pts, None, cell_size=0.25)
+    res = radius_query_jit(index, q, 0.2, max_candidates=m)
+    ref = radius_query_ckdtree(pts, None, q, 0.2, max_candidates=m)
+    assert np.max(ref.count) > 2 * m + 1
+    np.testing.assert_array_equal(np.asarray(res.idx), ref.idx)
+    np.testing.assert_array_equal(np.asarray(res.count), ref.count)
+    np.testing.assert_allclose(np.asarray(res.dist), ref.dist, atol=2e-6)
+
+
 def test_traced_inside_another_jit_and_radius_sweep_no_recompile(cloud):
     pts, e, q = cloud
     index = build_index(pts, e, cell_size=0.25)

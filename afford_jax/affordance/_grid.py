@@ -19,8 +19,10 @@ the sphere are empty), computes squared distances, masks by ``radius`` and
 keeps the ``M`` nearest with ``lax.top_k``; batches above 256 queries run in
 chunks of 256. ``count`` is the true number of points within ``radius``; past
 the capacity ``M`` the ``M`` nearest are returned, sorted by (distance, point
-index): the 2M nearest by ``top_k`` are re-sorted by (distance, index), so ties
-are exact unless more than M + 1 points share the M-th distance. ``radius`` is
+index), exactly, for any number of equal distances: ``top_k`` takes the M + 1
+nearest by distance, which is already that order when no two of them are at
+equal distance (then the M-th is strictly nearer than any point left out); a
+chunk where two are is sorted in full by (distance, index) instead. ``radius`` is
 traced; a radius above ``reach * cell_size`` cannot be answered by the static
 neighbourhood: the host wrapper raises, and a traced one is clamped to
 ``reach * cell_size`` (documented, never silent on the host).
@@ -48,6 +50,7 @@ from afford_jax.affordance._geometry import next_pow2
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
+_BIG = np.iinfo(np.int32).max
 # Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
 _CHUNK = 256
 # x-cells per cell_size: a row's range then covers [qx - r, qx + r] plus at most one x-cell.
@@ -278,8 +281,12 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False):
-    """Candidate slots of each query: pid, d2, within (Q, 9 L), the clamped radius and, if asked, E (Q, 9 L)."""
+def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False, with_pid: bool = True):
+    """Candidate slots of each query: pid, d2, within (Q, 9 L), the clamped radius, E (Q, 9 L) if asked, start (Q, 9).
+
+    ``with_pid=False`` skips the point-index slices (pid is None): a caller that needs the
+    indices of a few slots only gathers them from ``start`` (slot ``s`` is ``start[s // L] + s % L``).
+    """
     n_q = q.shape[0]
     width = index.row_len
     dims = index.dims
@@ -310,9 +317,6 @@ def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False):
     pts = jax.vmap(
         jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_points, (0, s), (3, width)))
     )(start)  # (Q, 9, 3, L)
-    pid = jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_index, (s,), (width,))))(
-        start
-    )
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -321,37 +325,55 @@ def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False):
     within = (d2 <= r * r) & (jnp.arange(width) < (end - start)[..., None])
     d2 = d2.reshape(n_q, -1)
     within = within.reshape(n_q, -1)
-    pid = pid.reshape(n_q, -1)
+    pid = None
+    if with_pid:
+        pid = jax.vmap(
+            jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_index, (s,), (width,)))
+        )(start).reshape(n_q, -1)
     e = None
     if with_e:
         e = jax.vmap(
             jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_expectation, (s,), (width,)))
         )(start).reshape(n_q, -1)
-    return pid, d2, within, r, e
+    return pid, d2, within, r, e, start
 
 
 def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
-    pid, d2, within, r, _ = _slots(index, q, radius)
+    _, d2, within, _, _, start = _slots(index, q, radius, with_pid=False)
+    n_q, n_slots = d2.shape
     # f32 sum: XLA CPU runs float reductions much faster than integer ones.
     count = jnp.sum(jnp.where(within, 1.0, 0.0), axis=-1).astype(jnp.int32)
-    if m > pid.shape[1]:
-        # More slots asked than candidates exist: pad the candidate list.
-        extra = m - pid.shape[1]
-        d2 = jnp.pad(d2, ((0, 0), (0, extra)), constant_values=jnp.inf)
-        pid = jnp.pad(pid, ((0, 0), (0, extra)), constant_values=-1)
-        within = jnp.pad(within, ((0, 0), (0, extra)))
     key = jnp.where(within, -d2, -jnp.inf)
-    # Take 2M by distance (top_k orders ties by slot), then order those by (distance, point
-    # index) and keep M: exact unless more than M + 1 points tie at the M-th distance.
-    k = min(2 * m, key.shape[1])
-    vals, slot = jax.lax.top_k(key, k)
-    ok = vals > -jnp.inf
-    cand_d2 = jnp.where(ok, -vals, jnp.inf)
-    cand_id = jnp.where(ok, jnp.take_along_axis(pid, slot, axis=-1), jnp.iinfo(jnp.int32).max)
-    cand_d2, cand_id = jax.lax.sort((cand_d2, cand_id), num_keys=2)
-    sel_d2 = cand_d2[:, :m]
-    mask = sel_d2 < jnp.inf
-    sel_id = jnp.where(mask, cand_id[:, :m], -1)
+    if m + 1 > n_slots:
+        # More slots asked than candidates exist: pad the candidate list.
+        key = jnp.pad(key, ((0, 0), (0, m + 1 - n_slots)), constant_values=-jnp.inf)
+    # The M + 1 nearest by distance alone (top_k orders equal keys by slot). Without equal
+    # distances among them that is the (distance, point index) order, and the M-th is strictly
+    # nearer than every point left out; the rare chunk with equal distances is sorted in full.
+    # The barrier keeps XLA from folding the slices below into the top-k's sort: it only runs
+    # top-k as a partial sort (TopK) when the sort's results are read from their start.
+    vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(key, m + 1))
+    tie = (vals[:, 1:] == vals[:, :-1]) & (vals[:, 1:] > -jnp.inf)
+    width = index.row_len
+
+    def point_ids(slot):
+        flat = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
+        return index.sorted_index[jnp.clip(flat, 0, index.sorted_index.shape[0] - 1)]
+
+    def fast(_):
+        ok = vals[:, :m] > -jnp.inf
+        return jnp.where(ok, -vals[:, :m], jnp.inf), jnp.where(ok, point_ids(slot[:, :m]), -1)
+
+    def exact(_):
+        # Every candidate slot ordered by (distance, point index): exact for any number of ties.
+        all_slots = jnp.broadcast_to(jnp.arange(key.shape[1], dtype=jnp.int32), key.shape)
+        pid = jnp.where(key > -jnp.inf, point_ids(jnp.minimum(all_slots, n_slots - 1)), _BIG)
+        sd2, sid = jax.lax.sort((-key, pid), num_keys=2)
+        ok = sd2[:, :m] < jnp.inf
+        return jnp.where(ok, sd2[:, :m], jnp.inf), jnp.where(ok, sid[:, :m], -1)
+
+    sel_d2, sel_id = jax.lax.cond(jnp.any(tie), exact, fast, None)
+    mask = sel_id >= 0
     pos = mask & (sel_d2 > 0)
     dist = jnp.where(pos, jnp.sqrt(jnp.where(pos, sel_d2, 1.0)), jnp.where(mask, 0.0, jnp.inf))
     return RadiusResult(
@@ -374,7 +396,7 @@ class RankedResult:
 
 
 def _scores(index: GridIndex, q: Array, radius: Array):
-    pid, d2, within, r, e = _slots(index, q, radius, with_e=True)
+    pid, d2, within, r, e, _ = _slots(index, q, radius, with_e=True)
     pos = within & (d2 > 0)
     d = jnp.where(pos, jnp.sqrt(jnp.where(pos, d2, 1.0)), 0.0)
     inv_r = jnp.where(r > 0, 1.0 / jnp.where(r > 0, r, 1.0), 0.0)
