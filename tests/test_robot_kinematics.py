@@ -115,3 +115,47 @@ def test_bad_urdf_and_profile(tmp_path):
         Robot.load(p)
     with pytest.raises(ValueError, match="unknown end effector"):
         Robot.load("armar4").ee_index(["XX"])
+
+
+def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints():
+    """The iteration's chain (segments moved into joint frames whose z is the joint axis) against
+    the batch-last reference chain of :mod:`afford_jax.robot._chain`, on random chains with oblique
+    axes, coordinate axes, prismatic joints and padding."""
+    import jax.numpy as jnp
+    from scipy.spatial.transform import Rotation
+
+    from afford_jax.robot._chain import chain_forward
+    from afford_jax.robot._ik import LimbChains, _chain_point
+
+    rng = np.random.default_rng(3)
+    b, L = 64, 5
+    g_r = Rotation.random(b * (L + 1), random_state=4).as_matrix().reshape(b, L + 1, 3, 3)
+    g_t = rng.normal(0, 0.3, (b, L + 1, 3))
+    axis = rng.normal(size=(b, L, 3))
+    axis[:, 1] = np.eye(3)[rng.integers(0, 3, b)] * rng.choice([-1, 1], (b, 1))  # coordinate axes
+    axis /= np.linalg.norm(axis, axis=-1, keepdims=True)
+    jtype = rng.choice([1, 1, 2], (b, L))
+    jtype[:, -1] = np.where(rng.random(b) < 0.5, 0, jtype[:, -1])  # padding joints
+    axis[jtype == 0] = [0.0, 0.0, 1.0]
+    g_r[:, -1][jtype[:, -1] == 0] = np.eye(3)
+    g_t[:, -1][jtype[:, -1] == 0] = 0.0
+    qc = rng.uniform(-2, 2, (b, L))
+    f = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
+    zeros = jnp.zeros((b, L), jnp.float32)
+    chains = LimbChains(
+        g_r=f(g_r), g_t=f(g_t), axis=f(axis), jtype=jnp.asarray(jtype, jnp.int32),
+        lower=zeros, upper=zeros, q=zeros, slot=jnp.zeros((b, L), jnp.int32),
+    )  # fmt: skip
+    p, jac = _chain_point(chains.tables()[0], f(qc))
+    p_ref, jac_ref = chain_forward(
+        f(np.transpose(g_r, (2, 3, 1, 0))),
+        f(np.transpose(g_t, (2, 1, 0))),
+        f(np.transpose(axis, (2, 1, 0))),
+        jnp.asarray(jtype.T, jnp.int32),
+        f(qc.T),
+    )
+    np.testing.assert_allclose(np.asarray(p), np.asarray(p_ref).T, atol=2e-5)
+    np.testing.assert_allclose(
+        np.asarray(jac), np.transpose(np.asarray(jac_ref), (2, 1, 0)), atol=2e-5
+    )
+    assert np.all(np.asarray(jac)[jtype == 0] == 0)

@@ -84,54 +84,75 @@ def _rotation(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
     )
 
 
-def _expand(g_r, g_t, axis):
-    """Per-joint terms of ``Rot(a, θ) G``: ``G + sin θ [a]× G + (1 - cos θ) [a]×² G``.
+def _zframe(axis):
+    """Rotations ``A (..., 3, 3)`` with ``A e_z = axis``: columns ``(u, v, axis)``, right-handed.
 
-    ``g_r (B, L+1, 3, 3)``, ``g_t (B, L+1, 3)``, ``axis (B, L, 3)``. Returns the
-    base ``(r0 (B, 3, 3), t0 (B, 3))`` and for each joint ``(m0, m1, m2)``
-    (L, B, 3, 3) and ``(v0, v1, v2)`` (L, B, 3), joint-major so that the terms of
-    one joint are contiguous: an iteration builds each joint's motion times its
-    following segment element-wise and needs one 3x3 product per joint.
+    A coordinate axis gives a signed permutation, so the change of frame is exact
+    in floating point. A zero axis (padding) is read as ``e_z``.
     """
-    rg, tg = jnp.swapaxes(g_r[:, 1:], 0, 1), jnp.swapaxes(g_t[:, 1:], 0, 1)
-    ax = jnp.swapaxes(axis, 0, 1)
+    n2 = jnp.sum(axis * axis, -1, keepdims=True)
+    a = jnp.where(n2 > 0.5, axis, jnp.array([0.0, 0.0, 1.0], axis.dtype))
+    ex = jnp.array([1.0, 0.0, 0.0], axis.dtype)
+    ey = jnp.array([0.0, 1.0, 0.0], axis.dtype)
+    h = jnp.where(jnp.abs(a[..., :1]) < 0.9, ex, ey)
+    u = jnp.cross(h, a)
+    u = u / jnp.sqrt(jnp.sum(u * u, -1, keepdims=True))
+    return jnp.stack([u, jnp.cross(a, u), a], -1)
 
-    def cross_cols(m):  # [a]× m for (L, B, 3, 3): the axis crossed with each column
-        return jnp.swapaxes(jnp.cross(ax[:, :, None, :], jnp.swapaxes(m, -1, -2)), -1, -2)
 
-    m1 = cross_cols(rg)
-    v1 = jnp.cross(ax, tg)
-    return g_r[:, 0], g_t[:, 0], (rg, m1, cross_cols(m1)), (tg, v1, jnp.cross(ax, v1)), ax
+def _mm(x, y):  # (..., 3, 3) products written out (see _transforms.mm)
+    return sum(x[..., :, j, None] * y[..., None, j, :] for j in range(3))
+
+
+def _expand(g_r, g_t, axis):
+    """Segments in joint frames whose z axis is the joint axis: ``H_k = A_{k-1}ᵀ G_k A_k``.
+
+    With ``Rot(a, θ) = A Rot_z(θ) Aᵀ`` the chain ``G_0 M_0 G_1 ... M_{L-1} G_L``
+    becomes ``H_0 Mz_0 H_1 ... Mz_{L-1} H_L``, so each joint's motion is a
+    rotation about (or shift along) z. Returns ``h_r (L+1, B, 3, 3)`` and ``h_t
+    (L+1, B, 3)``, joint-major (one joint's segment is contiguous).
+    """
+    b = axis.shape[0]
+    dt = g_r.dtype
+    fr = _zframe(axis)  # (B, L, 3, 3)
+    eye = jnp.broadcast_to(jnp.eye(3, dtype=dt), (b, 1, 3, 3))
+    left = jnp.swapaxes(jnp.concatenate([eye, fr], 1), -1, -2)  # A_{k-1}ᵀ, A_{-1} = I
+    right = jnp.concatenate([fr, eye], 1)  # A_k, A_L = I
+    h_r = _mm(_mm(left, g_r), right)
+    h_t = sum(left[..., :, j] * g_t[..., j, None] for j in range(3))
+    return jnp.swapaxes(h_r, 0, 1), jnp.swapaxes(h_t, 0, 1)
 
 
 def _chain_point(chain, qc):
     """Contact point (B, 3) and Jacobian (B, L, 3) of chains at limb joints ``qc (B, L)``.
 
-    ``chain = (r0, t0, (m0, m1, m2), (v0, v1, v2), axis, jtype)`` from
-    :func:`_expand` (per-joint terms, axis ``(L, B, 3)`` and jtype ``(L, B)``
-    joint-major). The iteration runs batch-first with ``einsum`` contractions:
-    on XLA CPU this is about ten times faster than the batch-last element-wise
-    form used for the one-off segment set-up (measured: 1024 lanes x 64
-    iterations, 54 ms against 605 ms); the batched 3x3 dots also keep XLA from
-    fusing one joint's product into the next. Joint-major tables make each
-    joint read one contiguous block instead of a strided slice of every lane's
-    row (at batch 16384 the tables no longer fit in cache).
+    ``chain = (h_r, h_t, jtype)`` from :func:`_expand` (jtype ``(L, B)``). The
+    iteration runs batch-first with ``einsum`` contractions: on XLA CPU this is
+    about ten times faster than the batch-last element-wise form used for the
+    one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
+    against 605 ms); the batched 3x3 dots also keep XLA from fusing one
+    joint's product into the next. Joint-major tables make each joint read one
+    contiguous block (at batch 16384 the tables no longer fit in cache).
     """
-    r, t, (m0, m1, m2), (v0, v1, v2), axis, jtype = chain
+    h_r, h_t, jtype = chain
     n = qc.shape[1]
+    r, t = h_r[0], h_t[0]
     origins, axes = [], []
     for k in range(n):
-        ax = axis[k]
         origins.append(t)
-        axes.append(jnp.einsum("bij,bj->bi", r, ax))  # the axis is unchanged by its own rotation
+        axes.append(r[:, :, 2])  # the joint axis is z of its frame
         th = jnp.where(jtype[k] == 1, qc[:, k], 0.0)
-        sn, vs = jnp.sin(th)[:, None], (1.0 - jnp.cos(th))[:, None]
-        shift = jnp.where(jtype[k] == 2, qc[:, k], 0.0)[:, None]
-        # Joint motion then the constant segment after it: t += R (shift a + Rot G_t), R = R Rot G_r.
-        w = v0[k] + sn * v1[k] + vs * v2[k] + shift * ax
+        c, s = jnp.cos(th), jnp.sin(th)
+        shift = jnp.where(jtype[k] == 2, qc[:, k], 0.0)
+        # Rot_z(θ) then the segment after the joint: t += R (Rot_z H_t + shift e_z), R = R Rot_z H_r.
+        g_r, g_t = h_r[k + 1], h_t[k + 1]
+        x, y = g_t[:, 0], g_t[:, 1]
+        w = jnp.stack([c * x - s * y, s * x + c * y, g_t[:, 2] + shift], -1)
         t = t + jnp.einsum("bij,bj->bi", r, w)
         if k + 1 < n:  # the rotation after the last joint is not needed for the point
-            m = m0[k] + sn[..., None] * m1[k] + vs[..., None] * m2[k]
+            c, s = c[:, None], s[:, None]
+            x, y = g_r[:, 0], g_r[:, 1]
+            m = jnp.stack([c * x - s * y, s * x + c * y, g_r[:, 2]], 1)
             r = jnp.einsum("bij,bjk->bik", r, m)
     o = jnp.stack(origins, 1)
     z = jnp.stack(axes, 1)
@@ -145,11 +166,9 @@ def _chain_point(chain, qc):
 
 
 def _take(tables, lanes):
-    """Rows ``lanes`` of iteration tables (batch axis 0, joint-major terms on axis 1)."""
-    (r0, t0, m, v, axis, jtype), lo, hi = tables
-    jm = lambda a: a[:, lanes]  # noqa: E731
-    chain = (r0[lanes], t0[lanes], tuple(map(jm, m)), tuple(map(jm, v)), jm(axis), jm(jtype))
-    return chain, lo[lanes], hi[lanes]
+    """Rows ``lanes`` of iteration tables (chain terms joint-major: lanes on axis 1)."""
+    chain, lo, hi = tables
+    return tuple(a[:, lanes] for a in chain), lo[lanes], hi[lanes]
 
 
 # A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
@@ -249,8 +268,8 @@ class LimbChains:
 
     def tables(self):
         """((chain terms of :func:`_expand`), lower, upper) for the iterations."""
-        r0, t0, m, v, axis = _expand(self.g_r, self.g_t, self.axis)
-        return (r0, t0, m, v, axis, self.jtype.T), self.lower, self.upper
+        h_r, h_t = _expand(self.g_r, self.g_t, self.axis)
+        return (h_r, h_t, self.jtype.T), self.lower, self.upper
 
     def contact(self, qc: jax.Array | None = None) -> jax.Array:
         """Contact point in the root-link frame at limb joints ``qc`` (default: the start). Shape: (B, 3)."""
