@@ -39,15 +39,14 @@ from afford_jax.affordance._geometry import (
 from afford_jax.affordance._grid import (
     GridIndex,
     RadiusResult,
-    RankedResult,
     build_index,
     radius_query,
     radius_query_ckdtree,
     radius_query_jit,
-    ranked_query,
 )
 from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
 from afford_jax.affordance._plot import plot_support
+from afford_jax.affordance._ranked import RankedResult, ranked_query
 from afford_jax.affordance._reference import polygon_sdf_numpy, sample_beliefs_numpy
 from afford_jax.affordance._sampling import (
     SampleBeliefs,

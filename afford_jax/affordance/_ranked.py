@@ -1,0 +1,185 @@
+"""Algorithm 3's ranking of support candidates over the grid index's neighbour rows.
+
+:func:`ranked_query` scores every indexed point within the radius of a query
+by E + (1 - dist / radius) and returns the best ``M`` in the order (score
+descending, point index ascending). It reads the same 3 x 3 neighbour rows of
+the :class:`~afford_jax.affordance.GridIndex` as the radius query, but it never
+materialises a per-slot array: on XLA CPU a kernel that writes the (Q, 9 L)
+scores and reads them back runs several times slower than one whose
+reductions recompute the scores in place.
+
+``M = 1`` (the planner's first pass) is two float reductions: the best score,
+then a code ``T * count + sum(slot)`` over the slots holding it, which names
+the slot when it is unique; its point index is then gathered for that slot
+alone. Only when some query has two slots with exactly the best score is the
+batch ranked again with every slot's point index (a branch, exact for any
+number of ties). ``M > 1`` takes the ``2 M`` best scores with ``top_k`` and
+orders those by (score, point index): exact unless more than ``M + 1``
+candidates tie at the ``M``-th score.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import jax_dataclasses as jdc
+import numpy as np
+from jax import Array
+
+from afford_jax.affordance._grid import GridIndex
+
+_X_SPLIT = 4  # x-cells per cell_size, as the index is built
+_ROWS = np.array([(dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int32)
+_BIG = np.iinfo(np.int32).max
+
+
+@jdc.pytree_dataclass
+class RankedResult:
+    """Support candidates per query ranked by score E + (1 - dist / radius), best first."""
+
+    idx: Array
+    """Point indices, -1 pad. Shape: (Q, M)."""
+    score: Array
+    """E + (1 - dist / radius), -inf in padded slots. Shape: (Q, M)."""
+    expectation: Array
+    """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
+    mask: Array
+    """True for real candidates. Shape: (Q, M)."""
+
+
+def _rows(index: GridIndex, q: Array, radius: Array):
+    """Per query: the query (finite-safe), the clamped radius, and each neighbour row's start and length (Q, 9)."""
+    dims = index.dims
+    finite = jnp.all(jnp.isfinite(q), axis=-1)
+    qs = jnp.where(finite[:, None], q, index.origin)
+    r = jnp.minimum(jnp.maximum(radius, 0.0), index.reach * index.cell_size)
+    step = jnp.stack([index.cell_size / _X_SPLIT, index.cell_size, index.cell_size])
+
+    def cell(v):
+        # Clip before the cast so far-away queries cannot overflow int32.
+        return jnp.clip(jnp.floor((v - index.origin) / step), -4.0, 1e8).astype(jnp.int32)
+
+    lo, hi = cell(qs - r), cell(qs + r)
+    c = cell(qs)
+    y = c[:, 1:2] + _ROWS[None, :, 0]
+    z = c[:, 2:3] + _ROWS[None, :, 1]
+    ok = (
+        (y >= jnp.maximum(lo[:, 1:2], 0)) & (y <= jnp.minimum(hi[:, 1:2], dims[1] - 1))
+        & (z >= jnp.maximum(lo[:, 2:3], 0)) & (z <= jnp.minimum(hi[:, 2:3], dims[2] - 1))
+        & (hi[:, 0:1] >= 0) & (lo[:, 0:1] < dims[0]) & finite[:, None]
+    )  # fmt: skip
+    row = (z * dims[1] + y) * dims[0]
+    x_lo = jnp.clip(lo[:, 0:1], 0, dims[0] - 1)
+    x_hi = jnp.clip(hi[:, 0:1], 0, dims[0] - 1)
+    start = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_lo, 0)], 0)
+    end = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_hi + 1, 0)], 0)
+    return qs, r, start, end - start
+
+
+def _slice_rows(table: Array, start: Array, width: int) -> Array:
+    """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, 9)``: (Q, 9, [3,] L)."""
+    if table.ndim == 1:
+        return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
+    return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
+
+
+def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) -> Array:
+    """Score of every slot of the 9 rows, -inf outside the radius or past a row's end: (Q, 9 L)."""
+    width = index.row_len
+    pts = _slice_rows(index.sorted_points, start, width)  # (Q, 9, 3, L)
+    e = _slice_rows(index.sorted_expectation, start, width)
+    d2 = (
+        (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
+        + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
+        + (pts[:, :, 2] - qs[:, None, 2:3]) ** 2
+    )
+    within = (d2 <= r * r) & (jnp.arange(width) < length[..., None])
+    pos = within & (d2 > 0)
+    d = jnp.where(pos, jnp.sqrt(jnp.where(pos, d2, 1.0)), 0.0)
+    inv_r = jnp.where(r > 0, 1.0 / jnp.where(r > 0, r, 1.0), 0.0)
+    return jnp.where(within, e + (1.0 - d * inv_r), -jnp.inf).reshape(qs.shape[0], -1)
+
+
+def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
+    """Point index of slots ``(Q, k)`` of the 9 rows (slot ``s`` is ``start[s // L] + s % L``)."""
+    width = index.row_len
+    at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
+    return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
+
+
+def _finish(index: GridIndex, idx: Array, score: Array) -> RankedResult:
+    mask = score > -jnp.inf
+    idx = jnp.where(mask, idx, -1)
+    n = index.expectation.shape[0]
+    e = (
+        jnp.where(mask, index.expectation[jnp.clip(idx, 0, n - 1)], 0.0)
+        if n
+        else jnp.zeros_like(score)
+    )
+    return RankedResult(idx=idx, score=score, expectation=e, mask=mask)
+
+
+def _best(index: GridIndex, qs, r, start, length) -> RankedResult:
+    """M = 1: the best score, and the slot holding it named by a float code when it is unique."""
+    n_slots = 9 * index.row_len
+    score = _scores(index, qs, r, start, length)
+    best = jnp.max(score, axis=1)
+    hit = (score == best[:, None]) & (score > -jnp.inf)
+    # code = T * count + sum of the slots: T + slot for one slot, >= 2 T (f32 rounding of at most
+    # n_slots terms stays below 1e-3 relative) for more; T >= 2 n_slots keeps the two apart.
+    t = float(1 << (2 * n_slots).bit_length())
+    code = jnp.sum(jnp.where(hit, t + jnp.arange(n_slots, dtype=jnp.float32), 0.0), axis=1)
+    found = best > -jnp.inf
+    unique = code < 1.5 * t
+
+    def by_slot(_):
+        slot = jnp.where(found, code - t, 0.0).astype(jnp.int32)
+        return _point_of(index, start, slot[:, None])[:, 0]
+
+    def by_index(_):
+        # Some query has equal best scores: the lowest point index among them, every slot read.
+        pid = _slice_rows(index.sorted_index, start, index.row_len).reshape(score.shape)
+        tie = jnp.where(hit, pid.astype(jnp.float32), jnp.inf)
+        return jnp.min(tie, axis=1).astype(jnp.int32)
+
+    pid = jax.lax.cond(jnp.all(unique | ~found), by_slot, by_index, None)
+    return _finish(index, pid[:, None], best[:, None])
+
+
+def _top(index: GridIndex, qs, r, start, length, m: int) -> RankedResult:
+    """M > 1: the 2 M best scores by top_k, ordered by (score, point index)."""
+    score = _scores(index, qs, r, start, length)
+    if m > score.shape[1]:
+        score = jnp.pad(score, ((0, 0), (0, m - score.shape[1])), constant_values=-jnp.inf)
+    k = min(2 * m, score.shape[1])
+    # The barrier keeps XLA from folding the slices below into the top-k: it runs top-k as a
+    # partial sort only when its results are read from their start.
+    vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(score, k))
+    ok = vals > -jnp.inf
+    ids = jnp.where(ok, _point_of(index, start, jnp.minimum(slot, 9 * index.row_len - 1)), _BIG)
+    neg, ids = jax.lax.sort((-vals, ids), num_keys=2)
+    return _finish(index, ids[:, :m], -neg[:, :m])
+
+
+def ranked_query(
+    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 8
+) -> RankedResult:
+    """The ``max_candidates`` best points within ``radius`` of each query by E + (1 - dist / radius).
+
+    Algorithm 3's ranking of support candidates: every indexed point within
+    the radius is scored and the best ``M`` are returned in the order (score
+    descending, point index ascending). Pure and traceable; ``radius`` traced
+    (clamped to the index's reach inside a kernel). Non-finite queries get no
+    candidates. ``max_candidates=1`` takes two reductions instead of a top-k,
+    for a first pass that rarely needs more.
+    """
+    m = int(max_candidates)
+    if m < 1:
+        raise ValueError(f"max_candidates must be >= 1, got {max_candidates}")
+    q = jnp.asarray(queries, jnp.float32)
+    if q.ndim != 2 or q.shape[-1] != 3:
+        raise ValueError(f"queries must have shape (Q, 3), got {q.shape}")
+    qs, r, start, length = _rows(index, q, jnp.asarray(radius, jnp.float32))
+    if m == 1 and 9 * index.row_len < (1 << 21):
+        return _best(index, qs, r, start, length)
+    return _top(index, qs, r, start, length, m)
