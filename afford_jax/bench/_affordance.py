@@ -7,7 +7,9 @@ record per implementation samples scenario_2 at a finer spacing to about 1M
 poses. ``radius``: 10k queries over 1M points (uniform in a 20 x 20 x 1 m box,
 radius 0.2 m, M = 16), the grid index (``afford_jax``) against scipy's
 ``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand);
-``per_s`` in queries per second, ``success`` = same neighbour counts.
+``per_s`` in queries per second, ``success`` = same neighbour counts and, for
+every query, the same M nearest (``order``: by distance, then point index) as
+the cKDTree list (``neighbour_agreement``: the fraction of queries that agree).
 """
 
 from __future__ import annotations
@@ -77,6 +79,12 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     ]  # fmt: skip
 
 
+def _nearest(pts: np.ndarray, q: np.ndarray, nb: list, m: int) -> np.ndarray:
+    nb = np.asarray(nb, np.int64)
+    d = np.sum((pts[nb].astype(np.float64) - q) ** 2, axis=1)
+    return nb[np.lexsort((nb, d))[:m]]
+
+
 def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int = 16) -> list[dict]:
     from scipy.spatial import cKDTree
 
@@ -93,11 +101,17 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=3, min_time=0.0)
     ref = np.array([len(x) for x in lists])
     same = bool(np.all(np.abs(np.asarray(res.count) - ref) <= 0))
+    # the M kept past the capacity: the M nearest of each cKDTree list, by (distance, index)
+    idx = np.asarray(res.idx)
+    agree = np.mean([np.array_equal(idx[i, : min(len(nb), m)], _nearest(pts, q[i], nb, m))
+                     for i, nb in enumerate(lists)])  # fmt: skip
     extra = {"points": n_points, "radius": radius, "max_candidates": m, "index_s": float(index.index_s),
              "cell_capacity": index.stats["cell_capacity"]}  # fmt: skip
     return [
         {"benchmark": "radius", "impl": "afford_jax", "batch": n_queries, "per_s": n_queries / run_s,
-         "success": same, "compile_s": compile_s, "run_s": run_s, "speedup_vs_scipy": sc_s / run_s, **extra},
+         "success": bool(same and agree == 1.0), "compile_s": compile_s, "run_s": run_s,
+         "speedup_vs_scipy": sc_s / run_s, "order": "nearest", "neighbour_agreement": float(agree),
+         **extra},
         {"benchmark": "radius", "impl": "scipy_ckdtree", "batch": n_queries, "per_s": n_queries / sc_s,
          "success": True, "compile_s": 0.0, "run_s": sc_s, **extra},
     ]  # fmt: skip
