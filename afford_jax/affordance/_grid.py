@@ -27,11 +27,8 @@ traced; a radius above ``reach * cell_size`` cannot be answered by the static
 neighbourhood: the host wrapper raises, and a traced one is clamped to
 ``reach * cell_size`` (documented, never silent on the host).
 
-:func:`ranked_query` answers the planner's question over the same slices:
-the best ``M`` points within the radius by E + (1 - dist / radius) (Algorithm
-3's candidate score), in (score, point index) order; ``M = 1`` is a pair of
-float reductions, no top-k. It runs the batch in one piece (the planner's
-batches are a few hundred compacted queries).
+The planner's ranking of support candidates over the same rows,
+:func:`~afford_jax.affordance.ranked_query`, is in ``_ranked.py``.
 """
 
 from __future__ import annotations
@@ -281,11 +278,11 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False, with_pid: bool = True):
-    """Candidate slots of each query: pid, d2, within (Q, 9 L), the clamped radius, E (Q, 9 L) if asked, start (Q, 9).
+def _slots(index: GridIndex, q: Array, radius: Array):
+    """Candidate slots of each query: d2, within (Q, 9 L) and each row range's start (Q, 9).
 
-    ``with_pid=False`` skips the point-index slices (pid is None): a caller that needs the
-    indices of a few slots only gathers them from ``start`` (slot ``s`` is ``start[s // L] + s % L``).
+    Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
+    indices of the few slots it keeps only.
     """
     n_q = q.shape[0]
     width = index.row_len
@@ -325,21 +322,11 @@ def _slots(index: GridIndex, q: Array, radius: Array, with_e: bool = False, with
     within = (d2 <= r * r) & (jnp.arange(width) < (end - start)[..., None])
     d2 = d2.reshape(n_q, -1)
     within = within.reshape(n_q, -1)
-    pid = None
-    if with_pid:
-        pid = jax.vmap(
-            jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_index, (s,), (width,)))
-        )(start).reshape(n_q, -1)
-    e = None
-    if with_e:
-        e = jax.vmap(
-            jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_expectation, (s,), (width,)))
-        )(start).reshape(n_q, -1)
-    return pid, d2, within, r, e, start
+    return d2, within, start
 
 
 def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
-    _, d2, within, _, _, start = _slots(index, q, radius, with_pid=False)
+    d2, within, start = _slots(index, q, radius)
     n_q, n_slots = d2.shape
     # f32 sum: XLA CPU runs float reductions much faster than integer ones.
     count = jnp.sum(jnp.where(within, 1.0, 0.0), axis=-1).astype(jnp.int32)
@@ -379,73 +366,6 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     return RadiusResult(
         idx=sel_id, dist=dist, expectation=jnp.zeros_like(dist), mask=mask, count=count
     )
-
-
-@jdc.pytree_dataclass
-class RankedResult:
-    """Support candidates per query ranked by score E + (1 - dist / radius), best first."""
-
-    idx: Array
-    """Point indices, -1 pad. Shape: (Q, M)."""
-    score: Array
-    """E + (1 - dist / radius), -inf in padded slots. Shape: (Q, M)."""
-    expectation: Array
-    """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
-    mask: Array
-    """True for real candidates. Shape: (Q, M)."""
-
-
-def _scores(index: GridIndex, q: Array, radius: Array):
-    pid, d2, within, r, e, _ = _slots(index, q, radius, with_e=True)
-    pos = within & (d2 > 0)
-    d = jnp.where(pos, jnp.sqrt(jnp.where(pos, d2, 1.0)), 0.0)
-    inv_r = jnp.where(r > 0, 1.0 / jnp.where(r > 0, r, 1.0), 0.0)
-    return pid, jnp.where(within, e + (1.0 - d * inv_r), -jnp.inf)
-
-
-def _finish_ranked(index: GridIndex, idx: Array, score: Array) -> RankedResult:
-    mask = score > -jnp.inf
-    idx = jnp.where(mask, idx, -1)
-    e_all = jnp.pad(index.expectation, (0, 1))
-    e = e_all[jnp.where(mask, idx, index.expectation.shape[0])]
-    return RankedResult(idx=idx, score=score, expectation=e, mask=mask)
-
-
-def ranked_query(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 8
-) -> RankedResult:
-    """The ``max_candidates`` best points within ``radius`` of each query by E + (1 - dist / radius).
-
-    Algorithm 3's ranking of support candidates: every indexed point within
-    the radius is scored and the best ``M`` are returned in the order (score
-    descending, point index ascending). Pure and traceable; ``radius`` traced
-    (clamped to the index's reach inside a kernel). ``max_candidates=1`` takes
-    a reduction instead of a top-k, for a first pass that rarely needs more.
-    """
-    m = int(max_candidates)
-    if m < 1:
-        raise ValueError(f"max_candidates must be >= 1, got {max_candidates}")
-    q = jnp.asarray(queries, jnp.float32)
-    r = jnp.asarray(radius, jnp.float32)
-    pid, score = _scores(index, q, r)
-    big = jnp.iinfo(jnp.int32).max
-    if m == 1 and index.points.shape[0] < (1 << 24):
-        best = jnp.max(score, axis=1, keepdims=True)
-        # Float reductions: XLA CPU runs them much faster than integer ones (indices < 2^24 exact).
-        tie = jnp.where((score == best) & (score > -jnp.inf), pid.astype(jnp.float32), jnp.inf)
-        first = jnp.min(tie, axis=1, keepdims=True)
-        return _finish_ranked(index, jnp.where(first < jnp.inf, first, -1).astype(jnp.int32), best)
-    if m > score.shape[1]:
-        extra = m - score.shape[1]
-        score = jnp.pad(score, ((0, 0), (0, extra)), constant_values=-jnp.inf)
-        pid = jnp.pad(pid, ((0, 0), (0, extra)), constant_values=-1)
-    # 2M by score (top_k orders ties by slot), then (score, point index) order: exact unless more
-    # than M + 1 candidates tie at the M-th score.
-    k = min(2 * m, score.shape[1])
-    vals, slot = jax.lax.top_k(score, k)
-    ids = jnp.where(vals > -jnp.inf, jnp.take_along_axis(pid, slot, axis=1), big)
-    neg, ids = jax.lax.sort((-vals, ids), num_keys=2)
-    return _finish_ranked(index, ids[:, :m], -neg[:, :m])
 
 
 def _with_expectation(index: GridIndex, res: RadiusResult) -> RadiusResult:
