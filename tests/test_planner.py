@@ -56,6 +56,15 @@ def test_exact_mode_matches_sequential_reference(name, plans_2m, model):
             )
 
 
+def test_single_candidate_exact_mode_matches_reference(model):
+    # max_candidates=1: every contact tries only its best-ranked support point.
+    params = PARAMS.replace(max_candidates=1)
+    env, sc, fast = _plan("scenario_2", 2.0, params)
+    ref = ReferencePlanner(env, model, params).plan(fast.task)
+    assert fast.found == ref.found and fast.names == ref.names, (fast.reason, ref.reason)
+    assert fast.stats["validations"] == ref.stats["validations"]
+
+
 def _pk_contact_points(model, q, root):
     """Contact points by pytorch-kinematics FK (the reference), world frame."""
     robot = model.robot

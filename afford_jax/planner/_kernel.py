@@ -126,18 +126,17 @@ def _ranked_candidates(
     q = queries.shape[0]
 
     def search(lanes, valid):
+        # Only indices leave the loop: the beliefs are gathered once after it (inside, the
+        # result's belief lookup would copy the whole belief array on every pass).
         res = ranked_query(index, queries[lanes], radius, max_candidates=m)
-        return res.idx, res.expectation, res.mask & valid[:, None]
+        return res.idx, res.mask & valid[:, None]
 
-    init = (
-        jnp.full((q, m), -1, jnp.int32),
-        jnp.zeros((q, m), jnp.float32),
-        jnp.zeros((q, m), bool),
-    )
-    idx, e, ok = _map_compact(ask, bucket(q // 16), search, init)
+    init = (jnp.full((q, m), -1, jnp.int32), jnp.zeros((q, m), bool))
+    idx, ok = _map_compact(ask, bucket(q // 16), search, init)
     if index.points.shape[0] == 0:  # a scene without support of this kind: nothing to gather
-        return jnp.zeros((*idx.shape, 3), jnp.float32), e, ok
-    return index.points[jnp.maximum(idx, 0)], e, ok
+        return jnp.zeros((*idx.shape, 3), jnp.float32), jnp.zeros(idx.shape, jnp.float32), ok
+    at = jnp.maximum(idx, 0)
+    return index.points[at], jnp.where(ok, index.expectation[at], 0.0), ok
 
 
 def _candidates(data: KernelData, ee_pos: jax.Array, ask: jax.Array, radius, m: int):
@@ -201,12 +200,14 @@ def validate_poses(
         return conv & valid, qc
 
     chain_q0 = data.chains.q[row]  # (B*4, L)
-    conv0, qc_0 = _map_compact(
-        need,
-        bucket(b * 4 // 16, 32),
-        lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
-        (jnp.zeros(b * 4, bool), chain_q0),
-    )
+    # Feet and hands in passes of their own: a pass iterates until its slowest lane is done, and
+    # foot targets (on the floor under the foot) converge in an iteration or two, while hand
+    # targets take several or use the whole budget. Most placed poses stand on a foot; few touch.
+    hand = (jnp.arange(b * 4) % 4) < _HANDS
+    first_pass = lambda ln, ok: ik(ln, best_pos[ln, 0], ok)  # noqa: E731
+    state = (jnp.zeros(b * 4, bool), chain_q0)
+    state = _map_compact(need & ~hand, bucket(b // 2, 16), first_pass, state)
+    conv0, qc_0 = _map_compact(need & hand, bucket(b // 8, 16), first_pass, state)
     retry = need & ~conv0
     if m > 1:
         cand_pos, cand_e, cand_ok = _candidates(data, ee_pos, retry.reshape(b, 4), radius, m)
@@ -214,7 +215,7 @@ def validate_poses(
         cand_pos = cand_pos.at[:, 0].set(best_pos[:, 0])
         cand_e = cand_e.at[:, 0].set(best_e[:, 0])
     else:
-        cand_pos, cand_e = best_pos, best_e
+        cand_pos, cand_e, cand_ok = best_pos, best_e, best_ok
     rest = (retry[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
     convr, qc_r = (
         _map_compact(
