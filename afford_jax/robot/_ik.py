@@ -175,8 +175,9 @@ def _take(tables, lanes):
 # it is at a joint limit or at the closest reachable point; it stops and reports not converged.
 _STALL = 1e-7
 # Batches of at least _STAGE_MIN lanes run _FIRST iterations on every lane, then the lanes still
-# iterating are compacted into a quarter-size buffer for the rest of the budget: most lanes
-# converge early, and the tail should not cost full-batch iterations.
+# iterating are compacted into a quarter-size buffer, which stages its own tail the same way into
+# buffers of half its size: most lanes converge early, and the tail should not cost full-batch
+# iterations.
 _STAGE_MIN = 512
 _FIRST = 16
 
@@ -219,8 +220,12 @@ def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, ea
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
 
 
-def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool):
-    """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST."""
+def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool, div: int = 4):
+    """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST.
+
+    The tail runs in a ``1/div`` buffer and stages itself into buffers of half its size,
+    _FIRST iterations at a time, while it has at least _STAGE_MIN lanes.
+    """
     b = qc.shape[0]
     if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
         return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit)[0]
@@ -229,9 +234,9 @@ def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool
     def tail(lanes, valid):
         qc, done, prev = (a[lanes] for a in state)
         t = _take(tables, lanes)
-        return _iterate(t, goal[lanes], qc, done | ~valid, prev, *opts, max_iters - _FIRST, True)
+        return _staged(t, goal[lanes], qc, done | ~valid, prev, opts, max_iters - _FIRST, True, 2)
 
-    return map_compact(~state[1], bucket(b // 4), tail, state)[0]
+    return map_compact(~state[1], bucket(b // div), tail, state[0])
 
 
 def _residual(tables, goal, qc):
