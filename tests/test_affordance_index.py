@@ -129,6 +129,17 @@ def test_traced_inside_another_jit_and_radius_sweep_no_recompile(cloud):
     assert np.abs(np.asarray(count) - ref).max() <= 1  # float32 vs float64 at the sphere
 
 
+def test_jit_entry_runs_nested_in_a_callers_jit(cloud):
+    # radius_query_jit carries XLA options at the top level; inside a caller's jit it traces
+    # the plain query into the caller's kernel, with the same answers
+    pts, e, q = cloud
+    index = build_index(pts, e, cell_size=0.25)
+    top = radius_query_jit(index, q, 0.2, max_candidates=M)
+    inner = jax.jit(lambda i, x: radius_query_jit(i, x, 0.2, max_candidates=M))(index, q)
+    for a, b in zip(jax.tree.leaves(top), jax.tree.leaves(inner), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_capped_cell_capacity_counts_dropped(cloud):
     pts, e, _ = cloud
     full = build_index(pts, e, cell_size=0.25)

@@ -376,7 +376,23 @@ def _with_expectation(index: GridIndex, res: RadiusResult) -> RadiusResult:
     return RadiusResult(idx=res.idx, dist=res.dist, expectation=e, mask=res.mask, count=res.count)
 
 
-radius_query_jit = jax.jit(radius_query, static_argnames=("max_candidates",))
+# XLA CPU's classic loop emitters run the query 4-5 % faster than the fusion emitters (1M
+# points, 100-10k queries), but a jit with compiler options cannot be traced inside another jit.
+CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
+_radius_query_top = jax.jit(
+    radius_query, static_argnames=("max_candidates",), compiler_options=CPU_OPTIONS
+)
+_radius_query_nested = jax.jit(radius_query, static_argnames=("max_candidates",))
+
+
+def radius_query_jit(
+    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
+) -> RadiusResult:
+    """:func:`radius_query` jitted: with :data:`CPU_OPTIONS` called with concrete arrays, plain under a caller's jit."""
+    args = (index, queries, radius)
+    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args))
+    fn = _radius_query_nested if traced else _radius_query_top
+    return fn(index, queries, radius, max_candidates=max_candidates)
 
 
 def radius_query_ckdtree(

@@ -89,13 +89,16 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     from scipy.spatial import cKDTree
 
     from afford_jax.affordance import build_index, radius_query
+    from afford_jax.affordance._grid import CPU_OPTIONS
 
     rng = np.random.default_rng(0)
     side = 20.0 * np.sqrt(n_points / 1_000_000)  # keep the density of the 1M-point case
     pts = rng.uniform([0, 0, 0], [side, side, 1.0], (n_points, 3)).astype(np.float32)
     q = rng.uniform([0, 0, 0], [side, side, 1.0], (n_queries, 3)).astype(np.float32)
     index = build_index(pts, None, cell_size=radius)
-    fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m))
+    # the XLA options of radius_query_jit's top-level call
+    fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m),
+                 compiler_options=CPU_OPTIONS)  # fmt: skip
     compile_s, run_s, res = time_jitted(fn, index, jnp.asarray(q), jnp.float32(radius), repeats=3)
     tree = cKDTree(pts)
     sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=3, min_time=0.0)
