@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from afford_jax._identity_cache import derived
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, Task
 from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
@@ -43,11 +44,17 @@ def _cell_size(params: PlannerParams) -> float:
     return max(0.25, float(params.max_cand_dist))
 
 
-def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
-    d = env.points[:, :2] - start[None, :2]
+def _body_band(env: Environment):
+    """A 2D tree of the scene points at body height above the floor (built once per scene)."""
+    from scipy.spatial import cKDTree
+
     h = env.points[:, 2] - env.floor_z
-    inside = (np.einsum("ij,ij->i", d, d) < _BODY_RADIUS**2) & (h > _BODY_Z[0]) & (h < _BODY_Z[1])
-    n = int(inside.sum())
+    return cKDTree(env.points[(h > _BODY_Z[0]) & (h < _BODY_Z[1]), :2])
+
+
+def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
+    tree = derived(env, "body_band", lambda: _body_band(env))
+    n = int(tree.query_ball_point(start[:2], _BODY_RADIUS, return_length=True))
     if n > _BODY_MAX_POINTS:
         return f"start ({start[0]:.2f}, {start[1]:.2f}) is inside an obstacle ({n} scene points in the robot's body column)"
     return None

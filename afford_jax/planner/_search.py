@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from afford_jax._identity_cache import derived
 from afford_jax.planner._kernel import KernelData, expand_kernel
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
@@ -62,15 +63,20 @@ def heap_key(logp: float) -> float:
     return -round(logp, _SCORE_DECIMALS)
 
 
-def kernel_data(
-    env: Environment, model: PoseModel, task: Task, params: PlannerParams
-) -> KernelData:
-    """Arrays of the scene, the pose model and the task for the kernels."""
-    robot = model.robot
+def _model_arrays(model: PoseModel, successors: str) -> dict:
+    """Kernel arrays of a pose model, built once per (model, successor mode).
+
+    Chain tables and contact points of every configuration pose, successor and
+    translation tables: none depends on the scene or the task.
+    """
+    build = lambda: _build_model_arrays(model, successors)  # noqa: E731
+    return derived(model, ("kernel_arrays", successors), build)
+
+
+def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     vocab = model.vocab
-    root7 = robot.root_pose(np.zeros(3), task.heading)
     f32 = lambda a: jnp.asarray(np.asarray(a, dtype=np.float32))  # noqa: E731
-    succ = model.successors(params.successors)
+    succ = model.successors(successors)
     p = len(vocab.names)
     # Row P stands for <s>: the empty path's only successor is the start pose, at no displacement.
     start_row = np.full((1, succ.shape[1]), -1, np.int32)
@@ -78,25 +84,36 @@ def kernel_data(
     trans = np.concatenate(
         [np.asarray(model.translation.table, np.float32), np.zeros((1, p), np.float32)]
     )
-    chains = _pose_chains(robot.arrays, vocab.q)
+    chains = _pose_chains(model.robot.arrays, vocab.q)
+    return {
+        "robot": model.robot.arrays,
+        "chains": chains,
+        "contact_local": chains.contact().reshape(p, 4, 3),
+        "q": f32(vocab.q),
+        "support": jnp.asarray(np.asarray(vocab.support, dtype=bool)),
+        "root_height": f32(vocab.root_height),
+        "successors": jnp.asarray(np.concatenate([succ, start_row])),
+        "translation": f32(trans),
+        "tables": model.tables,
+        "max_run": jnp.asarray(
+            np.array([vocab.max_contact_run["LH"], vocab.max_contact_run["RH"]], dtype=np.int32)
+        ),
+    }
+
+
+def kernel_data(
+    env: Environment, model: PoseModel, task: Task, params: PlannerParams
+) -> KernelData:
+    """Arrays of the scene, the pose model and the task for the kernels."""
+    root7 = model.robot.root_pose(np.zeros(3), task.heading)
+    f32 = lambda a: jnp.asarray(np.asarray(a, dtype=np.float32))  # noqa: E731
     return KernelData(
-        robot=robot.arrays,
-        chains=chains,
-        contact_local=chains.contact().reshape(p, 4, 3),
-        q=f32(vocab.q),
-        support=jnp.asarray(np.asarray(vocab.support, dtype=bool)),
-        root_height=f32(vocab.root_height),
-        successors=jnp.asarray(np.concatenate([succ, start_row])),
-        translation=f32(trans),
-        tables=model.tables,
+        **_model_arrays(model, params.successors),
         hand_index=env.hand_index,
         foot_index=env.foot_index,
         start=f32(task.start),
         direction=f32(task.direction),
         root_quat=f32(root7[3:]),
-        max_run=jnp.asarray(
-            np.array([vocab.max_contact_run["LH"], vocab.max_contact_run["RH"]], dtype=np.int32)
-        ),
     )
 
 
