@@ -282,14 +282,12 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _slots(index: GridIndex, q: Array, radius: Array):
-    """Candidate slots of each query: d2, within (Q, 9 L) and each row range's start (Q, 9).
+def _row_ranges(index: GridIndex, q: Array, radius: Array):
+    """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, 9), length (Q, 9)).
 
-    Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
-    indices of the few slots it keeps only.
+    Row ``j`` of query ``i`` is the contiguous range ``start[i, j] : start[i, j] + length[i, j]``
+    of the sorted points (length 0 for rows that cannot meet the sphere).
     """
-    n_q = q.shape[0]
-    width = index.row_len
     dims = index.dims
     finite = jnp.all(jnp.isfinite(q), axis=-1)
     qs = jnp.where(finite[:, None], q, index.origin)
@@ -314,6 +312,18 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     x_hi = jnp.clip(hi[:, 0:1], 0, dims[0] - 1)
     start = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_lo, 0)], 0)
     end = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_hi + 1, 0)], 0)
+    return qs, r, start, end - start
+
+
+def _slots(index: GridIndex, q: Array, radius: Array):
+    """Candidate slots of each query: d2, within (Q, 9 L) and each row range's start (Q, 9).
+
+    Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
+    indices of the few slots it keeps only.
+    """
+    n_q = q.shape[0]
+    width = index.row_len
+    qs, r, start, length = _row_ranges(index, q, radius)
     # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
     pts = jax.vmap(
         jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_points, (0, s), (3, width)))
@@ -323,7 +333,7 @@ def _slots(index: GridIndex, q: Array, radius: Array):
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
         + (pts[:, :, 2] - qs[:, None, 2:3]) ** 2
     )
-    within = (d2 <= r * r) & (jnp.arange(width) < (end - start)[..., None])
+    within = (d2 <= r * r) & (jnp.arange(width) < length[..., None])
     d2 = d2.reshape(n_q, -1)
     within = within.reshape(n_q, -1)
     return d2, within, start

@@ -26,10 +26,8 @@ import jax_dataclasses as jdc
 import numpy as np
 from jax import Array
 
-from afford_jax.affordance._grid import GridIndex
+from afford_jax.affordance._grid import GridIndex, _row_ranges
 
-_X_SPLIT = 4  # x-cells per cell_size, as the index is built
-_ROWS = np.array([(dy, dz) for dz in (-1, 0, 1) for dy in (-1, 0, 1)], np.int32)
 _BIG = np.iinfo(np.int32).max
 
 
@@ -45,35 +43,6 @@ class RankedResult:
     """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
     mask: Array
     """True for real candidates. Shape: (Q, M)."""
-
-
-def _rows(index: GridIndex, q: Array, radius: Array):
-    """Per query: the query (finite-safe), the clamped radius, and each neighbour row's start and length (Q, 9)."""
-    dims = index.dims
-    finite = jnp.all(jnp.isfinite(q), axis=-1)
-    qs = jnp.where(finite[:, None], q, index.origin)
-    r = jnp.minimum(jnp.maximum(radius, 0.0), index.reach * index.cell_size)
-    step = jnp.stack([index.cell_size / _X_SPLIT, index.cell_size, index.cell_size])
-
-    def cell(v):
-        # Clip before the cast so far-away queries cannot overflow int32.
-        return jnp.clip(jnp.floor((v - index.origin) / step), -4.0, 1e8).astype(jnp.int32)
-
-    lo, hi = cell(qs - r), cell(qs + r)
-    c = cell(qs)
-    y = c[:, 1:2] + _ROWS[None, :, 0]
-    z = c[:, 2:3] + _ROWS[None, :, 1]
-    ok = (
-        (y >= jnp.maximum(lo[:, 1:2], 0)) & (y <= jnp.minimum(hi[:, 1:2], dims[1] - 1))
-        & (z >= jnp.maximum(lo[:, 2:3], 0)) & (z <= jnp.minimum(hi[:, 2:3], dims[2] - 1))
-        & (hi[:, 0:1] >= 0) & (lo[:, 0:1] < dims[0]) & finite[:, None]
-    )  # fmt: skip
-    row = (z * dims[1] + y) * dims[0]
-    x_lo = jnp.clip(lo[:, 0:1], 0, dims[0] - 1)
-    x_hi = jnp.clip(hi[:, 0:1], 0, dims[0] - 1)
-    start = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_lo, 0)], 0)
-    end = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_hi + 1, 0)], 0)
-    return qs, r, start, end - start
 
 
 def _slice_rows(table: Array, start: Array, width: int) -> Array:
@@ -179,7 +148,7 @@ def ranked_query(
     q = jnp.asarray(queries, jnp.float32)
     if q.ndim != 2 or q.shape[-1] != 3:
         raise ValueError(f"queries must have shape (Q, 3), got {q.shape}")
-    qs, r, start, length = _rows(index, q, jnp.asarray(radius, jnp.float32))
+    qs, r, start, length = _row_ranges(index, q, jnp.asarray(radius, jnp.float32))
     if m == 1 and 9 * index.row_len < (1 << 21):
         return _best(index, qs, r, start, length)
     return _top(index, qs, r, start, length, m)
