@@ -67,6 +67,20 @@ def test_sweep_rejects_bad_values(tmp_path, capsys):
     assert "prune_period" in capsys.readouterr().err
 
 
+_SAME = ("scenario", "distance_m", "found", "poses", "iterations", "validations", "log10_prob")
+
+
+def test_threaded_sweep_gives_the_sequential_table(tmp_path):
+    grid = {"prune_thresh": [0.2, 0.4], "prune_period": [5, 10]}
+    one = sweep(grid, ["scenario_1b", "scenario_3"], [1.0], workers=1)
+    many = sweep(grid, ["scenario_1b", "scenario_3"], [1.0], out_dir=tmp_path, workers=3)
+    keys = (*_SAME, "prune_thresh", "prune_period")
+    assert [{k: r[k] for k in keys} for r in many] == [{k: r[k] for k in keys} for r in one]
+    assert len(list(csv.DictReader((tmp_path / "sweep.csv").open()))) == 8
+    with pytest.raises(ValueError, match="workers"):
+        sweep(grid, ["scenario_1b"], [1.0], workers=0)
+
+
 def test_ray_backend_gives_the_local_table(tmp_path):
     ray = pytest.importorskip("ray")  # the optional extra: pip install 'afford-jax[ray]'
     grid = {"prune_thresh": [0.2, 0.4], "prune_period": [10]}

@@ -3,8 +3,9 @@
 Records, one per configuration (scenario x distance):
 ``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
 ``same_plan``, and impl ``reference``), ``plan_frontier`` (frontier of
-``FRONTIER`` paths), both warm (kernels compiled beforehand); then one ``sweep``
-record (plans per second of a warm sweep over the 2 m configurations) and one
+``FRONTIER`` paths), both warm (kernels compiled beforehand); then two ``sweep``
+records (plans per second of a warm sweep over the 2 m configurations, one cell at a
+time and one per CPU core) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
 default scenario end to end, capture and compilation included.
 """
@@ -70,25 +71,35 @@ def _first_plan_s() -> float:
     return time.perf_counter() - t0
 
 
-def _sweep_record(params: PlannerParams) -> dict:
-    """Plans per second of a warm sweep over the 2 m configurations (issue target: >= 20)."""
+def _sweep_records(params: PlannerParams) -> list[dict]:
+    """Plans per second of a warm sweep over the 2 m configurations (issue target: >= 20).
+
+    Twice: one cell at a time (``workers`` 1) and the local backend's default, one cell per
+    CPU core in threads; the same plans either way.
+    """
     from afford_jax.report import sweep
 
     grid = {"frontier": [params.frontier]}
-    sweep(grid, list(SCENARIO_NAMES), [2.0])  # compiles
-    t0 = time.perf_counter()
-    rows = sweep(grid, list(SCENARIO_NAMES), [2.0])
-    run_s = time.perf_counter() - t0
-    return {
-        "benchmark": "sweep",
-        "impl": "afford_jax",
-        "batch": len(rows),
-        "per_s": len(rows) / run_s,
-        "success": sum(bool(r["found"]) for r in rows) / len(rows),
-        "compile_s": None,
-        "run_s": run_s,
-        "frontier": params.frontier,
-    }
+    sweep(grid, list(SCENARIO_NAMES), [2.0], workers=1)  # compiles
+    out = []
+    for workers in (1, os.cpu_count() or 1):
+        t0 = time.perf_counter()
+        rows = sweep(grid, list(SCENARIO_NAMES), [2.0], workers=workers)
+        run_s = time.perf_counter() - t0
+        out.append(
+            {
+                "benchmark": "sweep",
+                "impl": "afford_jax",
+                "batch": len(rows),
+                "per_s": len(rows) / run_s,
+                "success": sum(bool(r["found"]) for r in rows) / len(rows),
+                "compile_s": None,
+                "run_s": run_s,
+                "frontier": params.frontier,
+                "workers": workers,
+            }
+        )
+    return out
 
 
 def run(quick: bool) -> list[dict]:
@@ -120,7 +131,7 @@ def run(quick: bool) -> list[dict]:
         warm = plan_in(env, sc.start, heading, d, beam)
         out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER))
     if not quick:
-        out.append(_sweep_record(beam))
+        out.extend(_sweep_records(beam))
         s = _first_plan_s()
         out.append(
             {

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import heapq
 import math
+import threading
 import time
 from dataclasses import dataclass
 
@@ -29,6 +30,7 @@ _SCORE_DECIMALS = 5
 
 # Compiled kernels by (name, static arguments, argument shapes): a run compiles a handful.
 _COMPILED: dict[tuple, object] = {}
+_COMPILE_LOCK = threading.Lock()
 
 
 def compile_count() -> int:
@@ -48,15 +50,22 @@ def _signature(args) -> tuple:
 
 
 def compiled(fn, name: str, statics: dict, *args):
-    """AOT-compile ``fn`` for these argument shapes once; returns (executable, compile seconds)."""
+    """AOT-compile ``fn`` for these argument shapes once; returns (executable, compile seconds).
+
+    Thread-safe: searches planned in threads (a local sweep) compile each executable once.
+    """
     key = (name, tuple(sorted(statics.items())), _signature(args))
     exe = _COMPILED.get(key)
     if exe is not None:
         return exe, 0.0
-    t0 = time.perf_counter()
-    exe = fn.lower(*args, **statics).compile()
-    _COMPILED[key] = exe
-    return exe, time.perf_counter() - t0
+    with _COMPILE_LOCK:
+        exe = _COMPILED.get(key)
+        if exe is not None:
+            return exe, 0.0
+        t0 = time.perf_counter()
+        exe = fn.lower(*args, **statics).compile()
+        _COMPILED[key] = exe
+        return exe, time.perf_counter() - t0
 
 
 def heap_key(logp: float) -> float:

@@ -40,6 +40,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="where cells run: here, or as Ray tasks (pip install afford-jax[ray])",
     )
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        help="local backend: cells planned at a time, in threads (default: one per CPU core)",
+    )
     p.add_argument("--seed", type=int, default=0)
 
 
@@ -66,6 +71,7 @@ def main(args: argparse.Namespace) -> int:
         progress=True,
         backend=args.backend,
         address=args.address,
+        workers=args.workers,
     )
     found = sum(str(r["found"]) == "True" for r in rows)
     print(f"{len(rows)} cells, {found} found; wrote {args.out}/sweep.csv")

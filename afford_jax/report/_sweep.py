@@ -7,6 +7,12 @@ that a sweep varies are host-side (prune_thresh, prune_period) or traced in the
 kernels (max_cand_dist, IK tolerance), so the cells of one scene share compiled
 kernels; ``frontier`` and ``lam`` change shapes or the support cloud and compile
 once per value.
+
+The local backend plans ``workers`` cells at a time in threads (default: one
+per CPU core): a search spends most of its time in XLA kernels, which release
+the GIL, so the cells of a sweep overlap on a multi-core machine. Every cell's
+plan is the same as alone; its timings are wall time shared with the other
+cells in flight.
 """
 
 from __future__ import annotations
@@ -14,6 +20,8 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import os
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from afford_jax.planner import PlannerParams, plan_in, scenario_environment
@@ -86,16 +94,21 @@ def sweep(
     base: PlannerParams | None = None,
     backend: str = "local",
     address: str | None = None,
+    workers: int | None = None,
 ):
     """Plan every cell of ``grid`` (PlannerParams field -> values) x scenarios x distances.
 
     Returns the rows (dicts) in cell order; with ``out_dir`` they are appended to
     ``out_dir/sweep.csv`` as they finish and cells already there are skipped (resume).
     ``backend="ray"`` runs the cells as Ray tasks (on the cluster at ``address``, or a local
-    Ray started here); the default ``"local"`` needs no Ray.
+    Ray started here); the default ``"local"`` needs no Ray and plans ``workers`` cells at
+    a time in threads (default: the number of CPU cores; 1 plans them one after another).
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown sweep backend {backend!r}; available: local, ray")
+    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
     base = base or PlannerParams()
     fields = list(grid)
     base.replace(
@@ -133,12 +146,15 @@ def sweep(
     if bar is not None:
         bar.update(len(cells) - len(todo))
     base_dict = base.to_dict()
+    pool = None
     if backend == "ray":
         results = _ray_results([(i, c) for i, c in todo], seed, base_dict, address)
-    else:
+    elif workers == 1 or len(todo) < 2:
         results = (
             (i, plan_cell(name, d, values, seed, base_dict)) for i, (name, _, d, values) in todo
         )
+    else:
+        results, pool = _threaded_results(todo, seed, base_dict, workers)
     writer, handle = None, None
     try:
         for i, row in results:
@@ -155,11 +171,35 @@ def sweep(
             if bar is not None:
                 bar.update(1)
     finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
         if handle is not None:
             handle.close()
         if bar is not None:
             bar.close()
     return rows
+
+
+def _threaded_results(todo: list, seed: int, base: dict, workers: int):
+    """(generator of (position, row) as cells finish, the pool): ``workers`` cells in flight."""
+    # Perceive each scene once, here, before the threads ask for it (the cache does not lock).
+    scenes = set()
+    for _, (name, _, _, values) in todo:
+        params = PlannerParams(**base).replace(**values)
+        scenes.add((name, params.lam, _cell_size(params)))
+    for name, lam, cell_size in sorted(scenes):
+        scenario_environment(name, seed, lam, cell_size)
+    pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
+    futures = {
+        pool.submit(plan_cell, name, d, values, seed, base): i
+        for i, (name, _, d, values) in todo
+    }
+
+    def results():
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+
+    return results(), pool
 
 
 def heatmaps(rows: list[dict], x: str, y: str, out_dir: str | Path) -> list[Path]:
