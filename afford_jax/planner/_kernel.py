@@ -15,6 +15,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
+import numpy as np
 
 from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
@@ -95,6 +96,53 @@ class Expansion:
     """Consecutive poses with LH / RH contact after the successor. Shape: (K, S, 2)."""
     validation: Validation
     """Refined joints, contacts and beliefs, with batch shape (K * S,)."""
+
+
+def _pack(ex: Expansion) -> tuple[jax.Array, jax.Array]:
+    """An expansion as two arrays, (K*S, 5) int32 and (K*S, 25 + n_q) float32.
+
+    The host reads a kernel's answer once per call; one transfer per array costs
+    more than the packing, so the ten fields travel as two.
+    """
+    b = ex.pose.size
+    v = ex.validation
+    col = lambda a: a.reshape(b, -1)  # noqa: E731
+    ints = jnp.concatenate(
+        [
+            col(ex.pose),
+            col(ex.checked).astype(jnp.int32),
+            col(ex.valid).astype(jnp.int32),
+            col(ex.hand_run),
+        ],
+        axis=1,
+    )
+    floats = jnp.concatenate(
+        [col(ex.step_logp), col(ex.distance), col(v.contact), col(v.belief), col(v.root), v.q],
+        axis=1,
+    )
+    return ints, floats
+
+
+def unpack(ints: np.ndarray, floats: np.ndarray, k: int) -> Expansion:
+    """The :class:`Expansion` (numpy arrays) of a packed kernel answer for K paths."""
+    s = ints.shape[0] // k
+    valid = ints[:, 2].astype(bool)
+    validation = Validation(
+        valid=valid,
+        q=floats[:, 25:],
+        contact=floats[:, 2:14].reshape(-1, 4, 3),
+        belief=floats[:, 14:18],
+        root=floats[:, 18:25],
+    )
+    return Expansion(
+        pose=ints[:, 0].reshape(k, s),
+        checked=ints[:, 1].astype(bool).reshape(k, s),
+        valid=valid.reshape(k, s),
+        step_logp=floats[:, 0].reshape(k, s),
+        distance=floats[:, 1].reshape(k, s),
+        hand_run=ints[:, 3:5].reshape(k, s, 2),
+        validation=validation,
+    )
 
 
 def _quat_conj(quat: jax.Array) -> jax.Array:
@@ -266,8 +314,8 @@ def expand_kernel(
     *,
     n_candidates: int,
     ik_iters: int,
-) -> Expansion:
-    """EXPANDPATH (Algorithm 2) for a frontier of K paths.
+) -> tuple[jax.Array, jax.Array]:
+    """EXPANDPATH (Algorithm 2) for a frontier of K paths, packed (:func:`unpack` reads it).
 
     history: (K, n-1) n-gram token ids, oldest first (-1 = none); last: (K,)
     last pose id (P, the id of ``<s>``, expands an empty path into the start pose); distance: (K,); hand_run: (K, 2); path_ok: (K,) real paths
@@ -298,12 +346,14 @@ def expand_kernel(
         ik_iters=ik_iters,
     )
     logp = jnp.take_along_axis(score_next(data.tables, history), pose, axis=1)  # (K, S)
-    return Expansion(
-        pose=jnp.where(slot, succ, -1),
-        checked=checked,
-        valid=checked & val.valid.reshape(k, s),
-        step_logp=logp,
-        distance=new_distance,
-        hand_run=run,
-        validation=val,
+    return _pack(
+        Expansion(
+            pose=jnp.where(slot, succ, -1),
+            checked=checked,
+            valid=checked & val.valid.reshape(k, s),
+            step_logp=logp,
+            distance=new_distance,
+            hand_run=run,
+            validation=val,
+        )
     )

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from afford_jax._identity_cache import derived
-from afford_jax.planner._kernel import KernelData, expand_kernel
+from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
@@ -305,7 +305,8 @@ def plan_path(
             stats["compile_s"] += c_s
         host_s += time.perf_counter() - t_host
         t_kernel = time.perf_counter()
-        ex = jax.device_get(exe(data, hist, last, dist, run, ok, *traced))
+        # np.asarray, not jax.device_get: on CPU the latter costs ~80 us per call, the former ~10.
+        ex = unpack(*(np.asarray(a) for a in exe(data, hist, last, dist, run, ok, *traced)), k)
         kernel_s += time.perf_counter() - t_kernel
         t_host = time.perf_counter()
         stats["kernel_calls"] += 1
