@@ -35,21 +35,6 @@ def map_compact(mask: jax.Array, capacity: int, fn, init):
     return jax.lax.while_loop(lambda st: jnp.any(st[0]), body, (mask, init))[1]
 
 
-def map_compact_fit(mask: jax.Array, capacities, fn, init):
-    """:func:`map_compact` with the smallest of ``capacities`` that holds every set lane.
-
-    The capacity is chosen at run time from the number of set lanes (the largest
-    when none holds them all); each capacity is its own compiled branch. As with
-    :func:`map_compact`, the result never depends on the capacity.
-    """
-    caps = sorted({min(int(c), mask.shape[0]) for c in capacities})
-    if len(caps) == 1:
-        return map_compact(mask, caps[0], fn, init)
-    count = jnp.sum(mask.astype(jnp.float32))  # a float reduction: integer ones are slow on CPU
-    pick = sum((count > c).astype(jnp.int32) for c in caps[:-1])
-    return jax.lax.switch(pick, [lambda c=c: map_compact(mask, c, fn, init) for c in caps])
-
-
 def bucket(n: int, lo: int = 16) -> int:
     """A compaction capacity: ``n`` rounded up to a power of two, at least ``lo``."""
     return max(lo, 1 << max(0, (int(n) - 1).bit_length()))

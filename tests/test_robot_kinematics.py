@@ -191,29 +191,3 @@ def test_ik_joint_at_a_limit_is_held_and_released():
     assert np.all(qc >= lower) and np.all(qc <= upper)
     np.testing.assert_allclose(qc[0], [0.1, 0.8], atol=1e-3)  # joint 0 at its limit
     np.testing.assert_allclose(qc[1], [-0.05, 0.6], atol=1e-3)  # released from its start limit
-
-
-def test_map_compact_fit_matches_map_compact_for_any_count():
-    """The run-time choice of capacity never changes the result: few set lanes (the small
-    buffer), many (the large one) and more than any buffer holds (several passes)."""
-    import jax
-    import jax.numpy as jnp
-
-    from afford_jax._lanes import map_compact, map_compact_fit
-
-    n = 256
-    x = jnp.arange(n, dtype=jnp.float32)
-
-    def fn(lanes, valid):
-        return jnp.where(valid, x[lanes] * 2.0 + 1.0, -1.0)
-
-    run = jax.jit(lambda m: (map_compact_fit(m, (16, 64), fn, x), map_compact(m, 64, fn, x)))
-    rng = np.random.default_rng(5)
-    for count in (0, 5, 16, 17, 64, 100, n):
-        mask = np.zeros(n, bool)
-        mask[rng.choice(n, count, replace=False)] = True
-        got, ref = run(jnp.asarray(mask))
-        np.testing.assert_array_equal(np.asarray(got), np.asarray(ref))
-        np.testing.assert_array_equal(
-            np.asarray(got), np.where(mask, 2 * np.arange(n) + 1, np.arange(n))
-        )

@@ -28,7 +28,7 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
-from afford_jax._lanes import bucket, map_compact, map_compact_fit
+from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
 from afford_jax.robot._fk import padded_q
@@ -180,9 +180,11 @@ def _take(tables, lanes):
 # it is at a joint limit or at the closest reachable point; it stops and reports not converged.
 _STALL = 1e-7
 # Batches of at least _STAGE_MIN lanes run _FIRST iterations on every lane, then the lanes still
-# iterating are compacted into a sixteenth-size buffer if it holds them, else a quarter-size one,
-# which stages its own tail into buffers of half its size: most lanes converge early, and the
-# tail should not cost full-batch iterations.
+# iterating are compacted into a sixteenth-size buffer (as many passes as they need), which stages
+# its own tail into buffers of half its size: most lanes converge early, and the tail should not
+# cost full-batch iterations. A pass's work is proportional to its buffer (C lanes for _FIRST
+# iterations, then C/2, ...), so passes of a small buffer cost no more than one pass of a large
+# buffer, and less when the tail is smaller than the large buffer.
 _STAGE_MIN = 512
 _FIRST = 16
 
@@ -236,12 +238,14 @@ def _iterate(
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev, held))[1:]
 
 
-def _staged(tables, goal, qc, done, prev, held, opts, max_iters: int, early_exit: bool, divs=(4,)):
+def _staged(
+    tables, goal, qc, done, prev, held, opts, max_iters: int, early_exit: bool, div: int = 16
+):
     """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST.
 
-    The tail runs in the smallest ``1/div`` buffer (of ``divs``) that holds it, and
-    stages itself into buffers of half its size, _FIRST iterations at a time, while it
-    has at least _STAGE_MIN lanes.
+    The tail runs in a ``1/div`` buffer, as many passes as it needs, and stages itself
+    into buffers of half its size, _FIRST iterations at a time, while it has at least
+    _STAGE_MIN lanes.
     """
     b = qc.shape[0]
     if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
@@ -252,10 +256,9 @@ def _staged(tables, goal, qc, done, prev, held, opts, max_iters: int, early_exit
         qc, done, prev, held = (a[lanes] for a in state)
         t = _take(tables, lanes)
         rest = max_iters - _FIRST
-        return _staged(t, goal[lanes], qc, done | ~valid, prev, held, opts, rest, True, (2,))
+        return _staged(t, goal[lanes], qc, done | ~valid, prev, held, opts, rest, True, 2)
 
-    caps = [bucket(b // d) for d in divs]
-    return map_compact_fit(~state[1], caps, tail, state[0])
+    return map_compact(~state[1], bucket(b // div), tail, state[0])
 
 
 def _residual(tables, goal, qc):
@@ -350,7 +353,7 @@ def solve_limb_chains(
     inf = jnp.full((b,), jnp.inf, dt)
 
     free = jnp.zeros(qc0.shape, bool)
-    qc = _staged(tables, goal, qc0, ~finite, inf, free, opts, max_iters, early_exit, (4, 16))
+    qc = _staged(tables, goal, qc0, ~finite, inf, free, opts, max_iters, early_exit)
     err = _residual(tables, goal, qc)
     for r in range(restarts):
         # Lanes that did not converge start again from a fixed spread of limb configurations.
