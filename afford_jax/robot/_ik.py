@@ -343,8 +343,12 @@ def solve_limb_chains(
     tables = chains.tables()
     qc0 = chains.q
     finite = jnp.all(jnp.isfinite(goal), axis=1)
-    p0, _ = _chain_point(tables[0], qc0)
-    goal = jnp.where(finite[:, None], goal, p0)  # masked lanes aim at where they already are
+    # Masked lanes aim at where they already are (their start point, only computed if needed).
+    goal = jax.lax.cond(
+        jnp.all(finite),
+        lambda: goal,
+        lambda: jnp.where(finite[:, None], goal, _chain_point(tables[0], qc0)[0]),
+    )
     lam2 = jnp.asarray(damping, dt) ** 2
     tol = jnp.asarray(tol, dt)
     max_step = jnp.asarray(max_step, dt)
