@@ -25,6 +25,7 @@ from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.robot import EE_NAMES, limb_chains
+from afford_jax.robot._jit import CPU_OPTIONS
 
 _SCORE_DECIMALS = 5
 
@@ -63,7 +64,10 @@ def compiled(fn, name: str, statics: dict, *args):
         if exe is not None:
             return exe, 0.0
         t0 = time.perf_counter()
-        exe = fn.lower(*args, **statics).compile()
+        # XLA CPU's classic loop emitters: 10-25 % faster expansion calls (replayed calls of
+        # scenario_1a at frontier 1 and 8); results agree with the fusion emitters to 1e-7.
+        options = CPU_OPTIONS if jax.default_backend() == "cpu" else None
+        exe = fn.lower(*args, **statics).compile(compiler_options=options)
         _COMPILED[key] = exe
         return exe, time.perf_counter() - t0
 
