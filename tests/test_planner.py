@@ -56,6 +56,22 @@ def test_exact_mode_matches_sequential_reference(name, plans_2m, model):
             )
 
 
+def test_lookahead_changes_the_calls_not_the_search(plans_2m):
+    # Exact mode validates the next best paths ahead in the same kernel call; the search, its
+    # statistics and its plan must be those of one path per call.
+    _, _, ahead = plans_2m["scenario_4"]
+    _, _, one = _plan("scenario_4", 2.0, PARAMS.replace(lookahead=1))
+    assert ahead.names == one.names and ahead.log10_prob == one.log10_prob
+    for key in ("iterations", "validations"):
+        assert ahead.stats[key] == one.stats[key]
+    # one call per iteration: the empty path's call counts no iteration, the goal's pop needs none
+    assert one.stats["kernel_calls"] == one.stats["iterations"]
+    assert ahead.stats["kernel_calls"] < one.stats["kernel_calls"]
+    assert ahead.stats["expanded_ahead"] > 0
+    for a, b in zip(ahead.poses, one.poses, strict=True):
+        np.testing.assert_array_equal(a.joints, b.joints)
+
+
 def test_single_candidate_exact_mode_matches_reference(model):
     # max_candidates=1: every contact tries only its best-ranked support point.
     params = PARAMS.replace(max_candidates=1)

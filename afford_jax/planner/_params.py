@@ -14,7 +14,7 @@ class PlannerParams:
     Traced in the expansion kernel (a sweep over them does not recompile):
     ``max_cand_dist``, ``ik_tol``, ``ik_damping``.
     Host-side only: ``prune_thresh``, ``prune_period``, caps. Static (shape the
-    kernel): ``frontier``, ``max_candidates``, ``ik_iters``.
+    kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
     """
 
     prune_thresh: float = 0.3
@@ -29,6 +29,9 @@ class PlannerParams:
     """Support candidates ranked and tried by IK per contact end effector (static)."""
     frontier: int = 1
     """Paths expanded per kernel call: 1 is exact mode (Algorithm 1 as written), > 1 a beam."""
+    lookahead: int = 4
+    """Exact mode: paths validated per kernel call, the popped one and the next best in the
+    heap, whose expansions wait until they are popped (same search and plan; static)."""
     ik_tol: float = 1e-3
     """IK success: contact point within this distance of the support point, metres."""
     ik_damping: float = 0.02
@@ -52,6 +55,7 @@ class PlannerParams:
             "lam": 0.0 <= self.lam < 1.0,
             "max_candidates": isinstance(self.max_candidates, int) and self.max_candidates >= 1,
             "frontier": isinstance(self.frontier, int) and self.frontier >= 1,
+            "lookahead": isinstance(self.lookahead, int) and self.lookahead >= 1,
             "ik_tol": self.ik_tol > 0,
             "ik_damping": self.ik_damping > 0,
             "ik_iters": isinstance(self.ik_iters, int) and self.ik_iters >= 1,

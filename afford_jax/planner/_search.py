@@ -218,7 +218,7 @@ def plan_path(
     scal = lambda v: jnp.float32(v)  # noqa: E731
     traced = (scal(params.max_cand_dist), scal(params.ik_tol), scal(params.ik_damping))
     stats = dict(env.stats)
-    stats.update(iterations=0, validations=0, kernel_calls=0, compile_s=0.0)
+    stats.update(iterations=0, validations=0, kernel_calls=0, expanded_ahead=0, compile_s=0.0)
 
     def finish(
         found: bool,
@@ -265,6 +265,12 @@ def plan_path(
     kernel_s = host_s = 0.0
     since_prune = 0  # iterations since the last pruning (Algorithm 1 prunes every prunePeriod)
     exe = None
+    # Exact mode expands one path per iteration, but a kernel call validates the successors of
+    # up to `lookahead` paths: the popped one and the next best in the heap, whose expansions are
+    # kept until they are popped (an expansion depends only on its path). The search, its
+    # statistics and its plan are those of one path per call; only the calls are fewer.
+    width = k if k > 1 else params.lookahead
+    ahead: dict[int, _Lane] = {}
     while True:
         t_host = time.perf_counter()
         reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
@@ -289,66 +295,123 @@ def plan_path(
         if frontier == [0]:
             since_prune = 0  # the empty path is no iteration of Algorithm 1
             stats["iterations"] = 0
-        hist = np.full((k, n_hist), -1, np.int32)
-        last = np.zeros(k, np.int32)
-        dist = np.zeros(k, np.float32)
-        run = np.zeros((k, 2), np.int32)
-        ok = np.zeros(k, bool)
-        for j, nid in enumerate(frontier):
-            hist[j], last[j], dist[j], run[j], ok[j] = (
-                nodes.history[nid],
-                nodes.pose[nid],
-                nodes.distance[nid],
-                nodes.run[nid],
-                True,
-            )
-        if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
-            exe, c_s = compiled(
-                expand_kernel, "expand", statics, data, hist, last, dist, run, ok, *traced
-            )
-            stats["compile_s"] += c_s
-        host_s += time.perf_counter() - t_host
-        t_kernel = time.perf_counter()
-        # np.asarray, not jax.device_get: on CPU the latter costs ~80 us per call, the former ~10.
-        ex = unpack(*(np.asarray(a) for a in exe(data, hist, last, dist, run, ok, *traced)), k)
-        kernel_s += time.perf_counter() - t_kernel
-        t_host = time.perf_counter()
-        stats["kernel_calls"] += 1
-        if frontier == [0]:
-            if not ex.valid[0, 0]:
-                return finish(
-                    False,
-                    "start pose LFRF_1 has no reachable support for both feet within "
-                    f"max_cand_dist={params.max_cand_dist} m of the start (start off the floor?)",
-                    None,
-                    nodes,
-                    kernel_s,
-                    host_s,
+        lanes = {nid: ahead.pop(nid) for nid in frontier if nid in ahead}
+        stats["expanded_ahead"] += len(lanes)
+        todo = [nid for nid in frontier if nid not in lanes]
+        if todo:
+            n_now = len(todo)
+            if k == 1 and width > 1:  # exact mode: fill the call with the next best paths
+                todo += _next_best(heap, width - 1, ahead, nodes, task.distance, model.start_id)
+            hist = np.full((width, n_hist), -1, np.int32)
+            last = np.zeros(width, np.int32)
+            dist = np.zeros(width, np.float32)
+            run = np.zeros((width, 2), np.int32)
+            ok = np.zeros(width, bool)
+            for j, nid in enumerate(todo):
+                hist[j], last[j], dist[j], run[j], ok[j] = (
+                    nodes.history[nid],
+                    nodes.pose[nid],
+                    nodes.distance[nid],
+                    nodes.run[nid],
+                    True,
                 )
-        else:
-            stats["validations"] += int(ex.checked.sum())
-        s = ex.pose.shape[1]
-        val = ex.validation
-        for j, si in zip(*np.nonzero(ex.valid), strict=False):
-            parent = frontier[j]
-            pose = int(ex.pose[j, si])
-            flat = j * s + si
-            logp = nodes.logp[parent] + float(ex.step_logp[j, si])
-            step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
-            nid = nodes.add(
-                parent,
-                pose,
-                nodes.distance[parent] + step,
-                logp,
-                (int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
-                nodes.history[parent][1:] + (pose,),
-                val.q[flat],
-                val.contact[flat],
-                val.belief[flat],
-                val.root[flat],
+            if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
+                exe, c_s = compiled(
+                    expand_kernel, "expand", statics, data, hist, last, dist, run, ok, *traced
+                )
+                stats["compile_s"] += c_s
+            host_s += time.perf_counter() - t_host
+            t_kernel = time.perf_counter()
+            # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
+            ex = unpack(
+                *(np.asarray(a) for a in exe(data, hist, last, dist, run, ok, *traced)), width
             )
-            heapq.heappush(heap, (heap_key(logp), nid))
+            kernel_s += time.perf_counter() - t_kernel
+            t_host = time.perf_counter()
+            stats["kernel_calls"] += 1
+            for j, nid in enumerate(todo):
+                (lanes if j < n_now else ahead)[nid] = _lane(ex, j)
+        for parent in frontier:
+            lane = lanes[parent]
+            if parent == 0:
+                if not lane.valid[0]:
+                    return finish(
+                        False,
+                        "start pose LFRF_1 has no reachable support for both feet within "
+                        f"max_cand_dist={params.max_cand_dist} m of the start "
+                        "(start off the floor?)",
+                        None,
+                        nodes,
+                        kernel_s,
+                        host_s,
+                    )
+            else:
+                stats["validations"] += int(lane.checked.sum())
+            for si in np.nonzero(lane.valid)[0]:
+                pose = int(lane.pose[si])
+                logp = nodes.logp[parent] + float(lane.step_logp[si])
+                step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
+                nid = nodes.add(
+                    parent,
+                    pose,
+                    nodes.distance[parent] + step,
+                    logp,
+                    (int(lane.hand_run[si, 0]), int(lane.hand_run[si, 1])),
+                    nodes.history[parent][1:] + (pose,),
+                    lane.q[si],
+                    lane.contact[si],
+                    lane.belief[si],
+                    lane.root[si],
+                )
+                heapq.heappush(heap, (heap_key(logp), nid))
         host_s += time.perf_counter() - t_host
+
+
+@dataclass
+class _Lane:
+    """One path's expansion: its S successor slots."""
+
+    pose: np.ndarray
+    checked: np.ndarray
+    valid: np.ndarray
+    step_logp: np.ndarray
+    hand_run: np.ndarray
+    q: np.ndarray
+    contact: np.ndarray
+    belief: np.ndarray
+    root: np.ndarray
+
+
+def _lane(ex, j: int) -> _Lane:
+    s = ex.pose.shape[1]
+    v, rows = ex.validation, slice(j * s, (j + 1) * s)
+    return _Lane(
+        ex.pose[j],
+        ex.checked[j],
+        ex.valid[j],
+        ex.step_logp[j],
+        ex.hand_run[j],
+        v.q[rows],
+        v.contact[rows],
+        v.belief[rows],
+        v.root[rows],
+    )
+
+
+def _next_best(heap: list, n: int, ahead: dict, nodes: _Nodes, goal: float, start_id: int):
+    """Up to ``n`` of the best paths in the heap whose expansion is not known yet (exact mode).
+
+    Looks at the heap's first 8 levels only (the 8 best entries lie there): a guess at the
+    next pops needs no more. Paths that end the search when popped need no expansion.
+    """
+    out = []
+    for _, nid in sorted(heap[:255]):
+        if nid in ahead or (nodes.distance[nid] > goal and nodes.pose[nid] == start_id):
+            continue
+        out.append(nid)
+        if len(out) == n:
+            break
+    return out
 
 
 def _trace(nodes: _Nodes, node: int, model: PoseModel) -> list[PlanPose]:
