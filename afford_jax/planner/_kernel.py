@@ -248,14 +248,12 @@ def validate_poses(
         return conv & valid, qc
 
     chain_q0 = data.chains.q[row]  # (B*4, L)
-    # Feet and hands in passes of their own: a pass iterates until its slowest lane is done, and
-    # foot targets (on the floor under the foot) converge in an iteration or two, while hand
-    # targets take several or use the whole budget. Most placed poses stand on a foot; few touch.
-    hand = (jnp.arange(b * 4) % 4) < _HANDS
-    first_pass = lambda ln, ok: ik(ln, best_pos[ln, 0], ok)  # noqa: E731
-    state = (jnp.zeros(b * 4, bool), chain_q0)
-    state = _map_compact(need & ~hand, bucket(b // 2, 16), first_pass, state)
-    conv0, qc_0 = _map_compact(need & hand, bucket(b // 8, 16), first_pass, state)
+    conv0, qc_0 = _map_compact(
+        need,
+        bucket(b * 4 // 16, 32),
+        lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
+        (jnp.zeros(b * 4, bool), chain_q0),
+    )
     retry = need & ~conv0
     if m > 1:
         cand_pos, cand_e, cand_ok = _candidates(data, ee_pos, retry.reshape(b, 4), radius, m)

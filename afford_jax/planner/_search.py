@@ -97,11 +97,11 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     trans = np.concatenate(
         [np.asarray(model.translation.table, np.float32), np.zeros((1, p), np.float32)]
     )
-    chains = _pose_chains(model.robot.arrays, vocab.q)
+    chains, contact = _pose_chains(model.robot.arrays, vocab.q)
     return {
         "robot": model.robot.arrays,
         "chains": chains,
-        "contact_local": chains.contact().reshape(p, 4, 3),
+        "contact_local": contact.reshape(p, 4, 3),
         "q": f32(vocab.q),
         "support": jnp.asarray(np.asarray(vocab.support, dtype=bool)),
         "root_height": f32(vocab.root_height),
@@ -132,11 +132,12 @@ def kernel_data(
 
 @jax.jit
 def _limb_chains_jit(arrays, q, ee):
-    return limb_chains(arrays, q, ee)
+    chains = limb_chains(arrays, q, ee)
+    return chains, chains.contact()  # one jit: the contact points op by op took seconds
 
 
 def _pose_chains(arrays, q_poses: np.ndarray):
-    """IK tables of every (configuration pose, end effector): row ``4 * pose + ee``."""
+    """IK tables and contact points of every (configuration pose, end effector): row ``4 * pose + ee``."""
     p = q_poses.shape[0]
     q = np.repeat(np.asarray(q_poses, np.float32), 4, axis=0)
     ee = np.tile(np.arange(4, dtype=np.int32), p)
