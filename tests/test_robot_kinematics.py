@@ -159,35 +159,3 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
         np.asarray(jac), np.transpose(np.asarray(jac_ref), (2, 1, 0)), atol=2e-5
     )
     assert np.all(np.asarray(jac)[jtype == 0] == 0)
-
-
-def test_ik_joint_at_a_limit_is_held_and_released():
-    """A planar 2-link chain whose only solution within the limits has joint 0 at its upper limit
-    is solved with joint 0 at that limit (held there while joint 1 moves), and a target whose solution lies inside
-    the range releases a joint that starts at its limit."""
-    import jax.numpy as jnp
-
-    from afford_jax.robot._ik import LimbChains, solve_limb_chains
-
-    b, L = 2, 2
-    g_r = np.broadcast_to(np.eye(3), (b, L + 1, 3, 3))
-    g_t = np.zeros((b, L + 1, 3))
-    g_t[:, 1:, 0] = 1.0  # unit links along x
-    lower = np.tile([-0.1, -2.0], (b, 1))
-    upper = np.tile([0.1, 2.0], (b, 1))
-    q = np.array([[0.0, 0.3], [0.1, 0.2]])
-    # Solutions (0.1, 0.8) or (0.9, -0.8); (-0.05, 0.6) or (0.55, -0.6): one within the limits.
-    point = lambda a, c: [np.cos(a) + np.cos(a + c), np.sin(a) + np.sin(a + c), 0.0]  # noqa: E731
-    goal = np.array([point(0.1, 0.8), point(-0.05, 0.6)])
-    f = lambda a: jnp.asarray(a, jnp.float32)  # noqa: E731
-    chains = LimbChains(
-        g_r=f(g_r), g_t=f(g_t), axis=f(np.tile([0.0, 0.0, 1.0], (b, L, 1))),
-        jtype=jnp.ones((b, L), jnp.int32), lower=f(lower), upper=f(upper), q=f(q),
-        slot=jnp.zeros((b, L), jnp.int32),
-    )  # fmt: skip
-    qc, err, conv = solve_limb_chains(chains, f(goal), 1e-4, 0.02, max_iters=32)
-    qc = np.asarray(qc)
-    assert np.all(np.asarray(conv)), np.asarray(err)
-    assert np.all(qc >= lower) and np.all(qc <= upper)
-    np.testing.assert_allclose(qc[0], [0.1, 0.8], atol=1e-3)  # joint 0 at its limit
-    np.testing.assert_allclose(qc[1], [-0.05, 0.6], atol=1e-3)  # released from its start limit

@@ -4,12 +4,7 @@ For each lane (configuration ``q0``, end effector ``ee``, world target, root
 pose) only the joints of ``ee``'s limb move; the root stays fixed. Each
 iteration takes a damped least-squares step ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e``,
 limits its largest component to ``max_step`` rad, and clamps the result to the
-joint limits, so limits hold at every iteration. A joint that ends a step at a
-limit its step pushed it against is held out of the next step (its Jacobian
-column dropped, so the other joints take up the motion) until the step
-direction ``Jᵀ (J Jᵀ + λ² I)⁻¹ e`` of the full Jacobian points back inside its
-range; without this a clamped joint keeps absorbing part of every step and
-lanes at a limit crawl or stall. A lane stops changing once its
+joint limits, so limits hold at every iteration. A lane stops changing once its
 error is within ``tol`` (per-lane convergence mask). ``max_iters`` is static;
 ``tol``, ``damping`` and ``max_step`` are traced.
 
@@ -194,53 +189,40 @@ def _restart_fractions(r: int, n: int) -> np.ndarray:
     return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
 
 
-def _iterate(
-    tables, goal, qc, done, prev, held, tol, lam2, max_step, n_iters: int, early_exit: bool
-):
+def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, early_exit: bool):
     """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put."""
     chain, lo, hi = tables
     eye = jnp.eye(3, dtype=qc.dtype)
 
-    def step(qc, done, prev, held):
+    def step(qc, done, prev):
         p, jac = _chain_point(chain, qc)
         e = goal - p
         err = safe_norm(e.T)
         stalled = (err > tol) & (jnp.abs(prev - err) < _STALL)
         done = done | (err <= tol) | (early_exit & stalled)
-        jf = jnp.where(held[..., None], 0.0, jac)  # joints held at a limit leave the step
-        a = jnp.einsum("bli,blj->bij", jf, jf) + lam2 * eye  # J Jᵀ + λ² I
+        a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
         x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
-        g = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e, every joint
-        dq = jnp.where(held, 0.0, g)
+        dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
         big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
         scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
         qn = jnp.clip(qc + dq * scale, lo, hi)
-        hn = ((qn <= lo) & (g < 0)) | ((qn >= hi) & (g > 0))
-        keep = done[:, None]
-        return (
-            jnp.where(keep, qc, qn),
-            done,
-            jnp.where(done, prev, err),
-            jnp.where(keep, held, hn),
-        )
+        return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err)
 
     if not early_exit:
-        return jax.lax.fori_loop(0, n_iters, lambda _, s: step(*s), (qc, done, prev, held))
+        return jax.lax.fori_loop(0, n_iters, lambda _, s: step(*s), (qc, done, prev))
 
     def cond(state):
-        i, _, done, _, _ = state
+        i, _, done, _ = state
         return (i < n_iters) & ~jnp.all(done)
 
     def body(state):
-        i, *s = state
-        return (i + 1, *step(*s))
+        i, qc, done, prev = state
+        return (i + 1, *step(qc, done, prev))
 
-    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev, held))[1:]
+    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
 
 
-def _staged(
-    tables, goal, qc, done, prev, held, opts, max_iters: int, early_exit: bool, div: int = 16
-):
+def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool, div: int = 16):
     """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST.
 
     The tail runs in a ``1/div`` buffer, as many passes as it needs, and stages itself
@@ -249,14 +231,13 @@ def _staged(
     """
     b = qc.shape[0]
     if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
-        return _iterate(tables, goal, qc, done, prev, held, *opts, max_iters, early_exit)[0]
-    state = _iterate(tables, goal, qc, done, prev, held, *opts, _FIRST, True)
+        return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit)[0]
+    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True)
 
     def tail(lanes, valid):
-        qc, done, prev, held = (a[lanes] for a in state)
+        qc, done, prev = (a[lanes] for a in state)
         t = _take(tables, lanes)
-        rest = max_iters - _FIRST
-        return _staged(t, goal[lanes], qc, done | ~valid, prev, held, opts, rest, True, 2)
+        return _staged(t, goal[lanes], qc, done | ~valid, prev, opts, max_iters - _FIRST, True, 2)
 
     return map_compact(~state[1], bucket(b // div), tail, state[0])
 
@@ -356,8 +337,7 @@ def solve_limb_chains(
     opts = (tol, lam2, max_step)
     inf = jnp.full((b,), jnp.inf, dt)
 
-    free = jnp.zeros(qc0.shape, bool)
-    qc = _staged(tables, goal, qc0, ~finite, inf, free, opts, max_iters, early_exit)
+    qc = _staged(tables, goal, qc0, ~finite, inf, opts, max_iters, early_exit)
     err = _residual(tables, goal, qc)
     for r in range(restarts):
         # Lanes that did not converge start again from a fixed spread of limb configurations.
@@ -366,9 +346,7 @@ def solve_limb_chains(
         def attempt(lanes, valid, frac=frac):
             t = _take(tables, lanes)
             qs = t[1] + (t[2] - t[1]) * frac
-            q_r = _staged(
-                t, goal[lanes], qs, ~valid, inf[lanes], free[lanes], opts, max_iters, True
-            )
+            q_r = _staged(t, goal[lanes], qs, ~valid, inf[lanes], opts, max_iters, True)
             return q_r, _residual(t, goal[lanes], q_r)
 
         pending = finite & ~(err <= tol)
