@@ -315,6 +315,20 @@ def _row_ranges(index: GridIndex, q: Array, radius: Array):
     return qs, r, start, end - start
 
 
+def _slice_rows(table: Array, start: Array, width: int) -> Array:
+    """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, 9)``: (Q, 9, [3,] L)."""
+    if table.ndim == 1:
+        return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
+    return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
+
+
+def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
+    """Point index of slots ``(Q, k)`` of the 9 rows (slot ``s`` is ``start[s // L] + s % L``)."""
+    width = index.row_len
+    at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
+    return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
+
+
 def _slots(index: GridIndex, q: Array, radius: Array):
     """Candidate slots of each query: d2, within (Q, 9 L) and each row range's start (Q, 9).
 
@@ -325,9 +339,7 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     width = index.row_len
     qs, r, start, length = _row_ranges(index, q, radius)
     # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
-    pts = jax.vmap(
-        jax.vmap(lambda s: jax.lax.dynamic_slice(index.sorted_points, (0, s), (3, width)))
-    )(start)  # (Q, 9, 3, L)
+    pts = _slice_rows(index.sorted_points, start, width)  # (Q, 9, 3, L)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -355,20 +367,19 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     # top-k as a partial sort (TopK) when the sort's results are read from their start.
     vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(key, m + 1))
     tie = (vals[:, 1:] == vals[:, :-1]) & (vals[:, 1:] > -jnp.inf)
-    width = index.row_len
-
-    def point_ids(slot):
-        flat = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
-        return index.sorted_index[jnp.clip(flat, 0, index.sorted_index.shape[0] - 1)]
 
     def fast(_):
         ok = vals[:, :m] > -jnp.inf
-        return jnp.where(ok, -vals[:, :m], jnp.inf), jnp.where(ok, point_ids(slot[:, :m]), -1)
+        return jnp.where(ok, -vals[:, :m], jnp.inf), jnp.where(
+            ok, _point_of(index, start, slot[:, :m]), -1
+        )
 
     def exact(_):
         # Every candidate slot ordered by (distance, point index): exact for any number of ties.
         all_slots = jnp.broadcast_to(jnp.arange(key.shape[1], dtype=jnp.int32), key.shape)
-        pid = jnp.where(key > -jnp.inf, point_ids(jnp.minimum(all_slots, n_slots - 1)), _BIG)
+        pid = jnp.where(
+            key > -jnp.inf, _point_of(index, start, jnp.minimum(all_slots, n_slots - 1)), _BIG
+        )
         sd2, sid = jax.lax.sort((-key, pid), num_keys=2)
         ok = sd2[:, :m] < jnp.inf
         return jnp.where(ok, sd2[:, :m], jnp.inf), jnp.where(ok, sid[:, :m], -1)

@@ -23,12 +23,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
-import numpy as np
 from jax import Array
 
-from afford_jax.affordance._grid import GridIndex, _row_ranges
-
-_BIG = np.iinfo(np.int32).max
+from afford_jax.affordance._grid import _BIG, GridIndex, _point_of, _row_ranges, _slice_rows
 
 
 @jdc.pytree_dataclass
@@ -43,13 +40,6 @@ class RankedResult:
     """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
     mask: Array
     """True for real candidates. Shape: (Q, M)."""
-
-
-def _slice_rows(table: Array, start: Array, width: int) -> Array:
-    """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, 9)``: (Q, 9, [3,] L)."""
-    if table.ndim == 1:
-        return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
-    return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
 
 
 def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) -> Array:
@@ -67,13 +57,6 @@ def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) 
     d = jnp.where(pos, jnp.sqrt(jnp.where(pos, d2, 1.0)), 0.0)
     inv_r = jnp.where(r > 0, 1.0 / jnp.where(r > 0, r, 1.0), 0.0)
     return jnp.where(within, e + (1.0 - d * inv_r), -jnp.inf).reshape(qs.shape[0], -1)
-
-
-def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
-    """Point index of slots ``(Q, k)`` of the 9 rows (slot ``s`` is ``start[s // L] + s % L``)."""
-    width = index.row_len
-    at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
-    return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
 
 
 def _finish(index: GridIndex, idx: Array, score: Array) -> RankedResult:
