@@ -76,6 +76,10 @@ def heap_key(logp: float) -> float:
     return -round(logp, _SCORE_DECIMALS)
 
 
+def _f32(a) -> jax.Array:
+    return jnp.asarray(np.asarray(a, dtype=np.float32))
+
+
 def _model_arrays(model: PoseModel, successors: str) -> dict:
     """Kernel arrays of a pose model, built once per (model, successor mode).
 
@@ -88,7 +92,6 @@ def _model_arrays(model: PoseModel, successors: str) -> dict:
 
 def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     vocab = model.vocab
-    f32 = lambda a: jnp.asarray(np.asarray(a, dtype=np.float32))  # noqa: E731
     succ = model.successors(successors)
     p = len(vocab.names)
     # Row P stands for <s>: the empty path's only successor is the start pose, at no displacement.
@@ -102,11 +105,11 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
         "robot": model.robot.arrays,
         "chains": chains,
         "contact_local": contact.reshape(p, 4, 3),
-        "q": f32(vocab.q),
+        "q": _f32(vocab.q),
         "support": jnp.asarray(np.asarray(vocab.support, dtype=bool)),
-        "root_height": f32(vocab.root_height),
+        "root_height": _f32(vocab.root_height),
         "successors": jnp.asarray(np.concatenate([succ, start_row])),
-        "translation": f32(trans),
+        "translation": _f32(trans),
         "tables": model.tables,
         "max_run": jnp.asarray(
             np.array([vocab.max_contact_run["LH"], vocab.max_contact_run["RH"]], dtype=np.int32)
@@ -119,14 +122,13 @@ def kernel_data(
 ) -> KernelData:
     """Arrays of the scene, the pose model and the task for the kernels."""
     root7 = model.robot.root_pose(np.zeros(3), task.heading)
-    f32 = lambda a: jnp.asarray(np.asarray(a, dtype=np.float32))  # noqa: E731
     return KernelData(
         **_model_arrays(model, params.successors),
         hand_index=env.hand_index,
         foot_index=env.foot_index,
-        start=f32(task.start),
-        direction=f32(task.direction),
-        root_quat=f32(root7[3:]),
+        start=_f32(task.start),
+        direction=_f32(task.direction),
+        root_quat=_f32(root7[3:]),
     )
 
 
@@ -271,7 +273,7 @@ def plan_path(
     # kept until they are popped (an expansion depends only on its path). The search, its
     # statistics and its plan are those of one path per call; only the calls are fewer.
     width = k if k > 1 else params.lookahead
-    ahead: dict[int, _Lane] = {}
+    ahead: dict[int, tuple] = {}  # path -> (its kernel call's Expansion, its lane)
     while True:
         t_host = time.perf_counter()
         reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
@@ -331,11 +333,11 @@ def plan_path(
             t_host = time.perf_counter()
             stats["kernel_calls"] += 1
             for j, nid in enumerate(todo):
-                (lanes if j < n_now else ahead)[nid] = _lane(ex, j)
+                (lanes if j < n_now else ahead)[nid] = (ex, j)
         for parent in frontier:
-            lane = lanes[parent]
+            ex, j = lanes[parent]
             if parent == 0:
-                if not lane.valid[0]:
+                if not ex.valid[j, 0]:
                     return finish(
                         False,
                         "start pose LFRF_1 has no reachable support for both feet within "
@@ -347,56 +349,28 @@ def plan_path(
                         host_s,
                     )
             else:
-                stats["validations"] += int(lane.checked.sum())
-            for si in np.nonzero(lane.valid)[0]:
-                pose = int(lane.pose[si])
-                logp = nodes.logp[parent] + float(lane.step_logp[si])
+                stats["validations"] += int(ex.checked[j].sum())
+            s = ex.pose.shape[1]
+            val = ex.validation
+            for si in np.nonzero(ex.valid[j])[0]:
+                pose = int(ex.pose[j, si])
+                flat = j * s + si
+                logp = nodes.logp[parent] + float(ex.step_logp[j, si])
                 step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
                 nid = nodes.add(
                     parent,
                     pose,
                     nodes.distance[parent] + step,
                     logp,
-                    (int(lane.hand_run[si, 0]), int(lane.hand_run[si, 1])),
+                    (int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
                     nodes.history[parent][1:] + (pose,),
-                    lane.q[si],
-                    lane.contact[si],
-                    lane.belief[si],
-                    lane.root[si],
+                    val.q[flat],
+                    val.contact[flat],
+                    val.belief[flat],
+                    val.root[flat],
                 )
                 heapq.heappush(heap, (heap_key(logp), nid))
         host_s += time.perf_counter() - t_host
-
-
-@dataclass
-class _Lane:
-    """One path's expansion: its S successor slots."""
-
-    pose: np.ndarray
-    checked: np.ndarray
-    valid: np.ndarray
-    step_logp: np.ndarray
-    hand_run: np.ndarray
-    q: np.ndarray
-    contact: np.ndarray
-    belief: np.ndarray
-    root: np.ndarray
-
-
-def _lane(ex, j: int) -> _Lane:
-    s = ex.pose.shape[1]
-    v, rows = ex.validation, slice(j * s, (j + 1) * s)
-    return _Lane(
-        ex.pose[j],
-        ex.checked[j],
-        ex.valid[j],
-        ex.step_logp[j],
-        ex.hand_run[j],
-        v.q[rows],
-        v.contact[rows],
-        v.belief[rows],
-        v.root[rows],
-    )
 
 
 def _next_best(heap: list, n: int, ahead: dict, nodes: _Nodes, goal: float, start_id: int):
