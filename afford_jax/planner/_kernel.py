@@ -99,7 +99,7 @@ class Expansion:
 
 
 def _pack(ex: Expansion) -> tuple[jax.Array, jax.Array]:
-    """An expansion as two arrays, (K*S, 5) int32 and (K*S, 25 + n_q) float32.
+    """An expansion as two arrays, (K*S, 5) int32 and (K*S, sum(_FLOAT_WIDTHS) + n_q) float32.
 
     The host reads a kernel's answer once per call; one transfer per array costs
     more than the packing, so the ten fields travel as two.
@@ -123,25 +123,25 @@ def _pack(ex: Expansion) -> tuple[jax.Array, jax.Array]:
     return ints, floats
 
 
+# Column widths of the packed float array, in _pack's order; the joints fill the rest.
+_FLOAT_WIDTHS = (1, 1, 12, 4, 7)  # step_logp, distance, contact (4 x 3), belief, root
+
+
 def unpack(ints: np.ndarray, floats: np.ndarray, k: int) -> Expansion:
     """The :class:`Expansion` (numpy arrays) of a packed kernel answer for K paths."""
     s = ints.shape[0] // k
+    logp, dist, contact, belief, root, q = np.split(floats, np.cumsum(_FLOAT_WIDTHS), axis=1)
     valid = ints[:, 2].astype(bool)
-    validation = Validation(
-        valid=valid,
-        q=floats[:, 25:],
-        contact=floats[:, 2:14].reshape(-1, 4, 3),
-        belief=floats[:, 14:18],
-        root=floats[:, 18:25],
-    )
     return Expansion(
         pose=ints[:, 0].reshape(k, s),
         checked=ints[:, 1].astype(bool).reshape(k, s),
         valid=valid.reshape(k, s),
-        step_logp=floats[:, 0].reshape(k, s),
-        distance=floats[:, 1].reshape(k, s),
+        step_logp=logp.reshape(k, s),
+        distance=dist.reshape(k, s),
         hand_run=ints[:, 3:5].reshape(k, s, 2),
-        validation=validation,
+        validation=Validation(
+            valid=valid, q=q, contact=contact.reshape(-1, 4, 3), belief=belief, root=root
+        ),
     )
 
 
