@@ -39,6 +39,7 @@ from afford_jax.bench import time_host, time_jitted
 _TOL = 1e-3
 _ITERS = 64
 _RESTARTS = 3  # ours: unconverged lanes restart up to 3 times (the baseline keeps one start)
+_PACE = 0.0  # robot.ik's default: no lane gives up early (see solve_limb_chains' pace)
 _LIMBS = ("LH", "LF")
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
@@ -202,6 +203,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 jnp.asarray(_TOL, f32),
                 jnp.asarray(0.02, f32),
                 jnp.asarray(0.3, f32),
+                jnp.asarray(_PACE, f32),
             )
             compile_s, run_s, res = time_jitted(kernel, *args, repeats=3, min_time=0.5)
             err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
@@ -217,6 +219,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 "err_p50_mm": float(np.percentile(err, 50) * 1e3),
                 "err_p99_mm": float(np.percentile(err, 99) * 1e3),
                 "restarts": _RESTARTS,
+                "pace": _PACE,
             }
             # Baseline: same targets, same start, same tolerance and iteration budget.
             n = min(b, _PK_IK_MAX)

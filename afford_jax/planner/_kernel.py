@@ -4,7 +4,7 @@ Leading batch axes are explicit: ``K`` paths in the frontier, ``S`` successor
 slots per path (the observed successors of the path's last pose, padded with
 -1), the four end effectors ``EE_NAMES`` and ``M`` support candidates per
 contact end effector. Everything a sweep varies (``max_cand_dist``,
-``ik_tol``, ``ik_damping``, the contact-duration limits) is traced; ``M`` and
+``ik_tol``, ``ik_damping``, ``ik_pace``, the contact-duration limits) is traced; ``M`` and
 the IK budget are static.
 """
 
@@ -209,6 +209,7 @@ def validate_poses(
     max_cand_dist: jax.Array,
     ik_tol: jax.Array,
     ik_damping: jax.Array,
+    ik_pace: jax.Array,
     active: jax.Array,
     *,
     n_candidates: int,
@@ -244,7 +245,9 @@ def validate_poses(
     def ik(lane, target, valid):
         chains = jax.tree.map(lambda a: a[row[lane]], data.chains)
         goal = _quat_rotate_rows(_quat_conj(data.root_quat), target - root_pos[lane // 4])
-        qc, _, conv = solve_limb_chains(chains, goal, ik_tol, ik_damping, max_iters=ik_iters)
+        qc, _, conv = solve_limb_chains(
+            chains, goal, ik_tol, ik_damping, pace=ik_pace, max_iters=ik_iters
+        )
         return conv & valid, qc
 
     chain_q0 = data.chains.q[row]  # (B*4, L)
@@ -309,6 +312,7 @@ def expand_kernel(
     max_cand_dist: jax.Array,
     ik_tol: jax.Array,
     ik_damping: jax.Array,
+    ik_pace: jax.Array,
     *,
     n_candidates: int,
     ik_iters: int,
@@ -339,6 +343,7 @@ def expand_kernel(
         max_cand_dist,
         ik_tol,
         ik_damping,
+        ik_pace,
         checked.reshape(-1),
         n_candidates=n_candidates,
         ik_iters=ik_iters,

@@ -12,7 +12,7 @@ class PlannerParams:
     """Parameters of Algorithms 1-3.
 
     Traced in the expansion kernel (a sweep over them does not recompile):
-    ``max_cand_dist``, ``ik_tol``, ``ik_damping``.
+    ``max_cand_dist``, ``ik_tol``, ``ik_damping``, ``ik_pace``.
     Host-side only: ``prune_thresh``, ``prune_period``, caps. Static (shape the
     kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
     """
@@ -38,6 +38,10 @@ class PlannerParams:
     """Damping of the damped-least-squares IK step."""
     ik_iters: int = 24
     """IK iteration budget per candidate (static)."""
+    ik_pace: float = 8.0
+    """IK gives up on a candidate once a joint is held at a limit and even this many times its
+    last step's progress over the steps left could not reach ik_tol (0: never; see
+    afford_jax.robot.solve_limb_chains). The sequential reference uses the same rule."""
     successors: str = "observed"
     """Successor poses of a path: "observed" (bigrams seen in training) or "all" poses."""
     max_iterations: int = 20_000
@@ -59,6 +63,7 @@ class PlannerParams:
             "ik_tol": self.ik_tol > 0,
             "ik_damping": self.ik_damping > 0,
             "ik_iters": isinstance(self.ik_iters, int) and self.ik_iters >= 1,
+            "ik_pace": self.ik_pace >= 0 and math.isfinite(self.ik_pace),
             "successors": self.successors in ("observed", "all"),
             "max_iterations": self.max_iterations >= 1,
             "max_heap": self.max_heap >= 1,

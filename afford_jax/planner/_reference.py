@@ -92,6 +92,7 @@ class ReferencePlanner:
                     root[None],
                     tol=p.ik_tol,
                     damping=p.ik_damping,
+                    pace=p.ik_pace,
                     max_iters=p.ik_iters,
                 )
                 if bool(res.converged[0]):

@@ -219,7 +219,9 @@ def plan_path(
     bos = len(model.names)  # token id of <s> in the tables
     statics = {"n_candidates": params.max_candidates, "ik_iters": params.ik_iters}
     scal = lambda v: jnp.float32(v)  # noqa: E731
-    traced = (scal(params.max_cand_dist), scal(params.ik_tol), scal(params.ik_damping))
+    traced = tuple(
+        scal(v) for v in (params.max_cand_dist, params.ik_tol, params.ik_damping, params.ik_pace)
+    )
     stats = dict(env.stats)
     stats.update(iterations=0, validations=0, kernel_calls=0, expanded_ahead=0, compile_s=0.0)
 

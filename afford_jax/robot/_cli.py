@@ -81,6 +81,7 @@ def main(args: argparse.Namespace) -> int:
         jnp.asarray(1e-3, dt),
         jnp.asarray(0.02, dt),
         jnp.asarray(0.3, dt),
+        jnp.asarray(0.0, dt),  # pace: off, as robot.ik's default
     )
     t0 = time.perf_counter()
     compiled = _solve_ik.top.lower(

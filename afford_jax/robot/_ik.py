@@ -189,16 +189,39 @@ def _restart_fractions(r: int, n: int) -> np.ndarray:
     return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
 
 
-def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, early_exit: bool):
-    """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put."""
+def _iterate(
+    tables,
+    goal,
+    qc,
+    done,
+    prev,
+    tol,
+    lam2,
+    max_step,
+    pace,
+    n_iters: int,
+    early_exit: bool,
+    budget=None,
+):
+    """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put.
+
+    ``budget`` (static, default ``n_iters``) is the number of steps the solve has left
+    at the first of these iterations; the ``pace`` rule (:func:`solve_limb_chains`) reads it.
+    """
     chain, lo, hi = tables
     eye = jnp.eye(3, dtype=qc.dtype)
+    moving = chain[2].T != 0  # (B, L): real joints, not padding
+    budget = n_iters if budget is None else budget
 
-    def step(qc, done, prev):
+    def step(qc, done, prev, i=0):
         p, jac = _chain_point(chain, qc)
         e = goal - p
         err = safe_norm(e.T)
-        stalled = (err > tol) & (jnp.abs(prev - err) < _STALL)
+        left = (budget - i).astype(qc.dtype) if early_exit else 0.0
+        gain = prev - err  # inf at the first step; negative when a step overshot
+        pinned = jnp.any(moving & ((qc <= lo) | (qc >= hi)), axis=1)  # a joint held at a limit
+        slow = (pace > 0) & pinned & (gain >= 0) & (err - pace * gain * left > tol)
+        stalled = (err > tol) & ((jnp.abs(prev - err) < _STALL) | slow)
         done = done | (err <= tol) | (early_exit & stalled)
         a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
         x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
@@ -217,7 +240,7 @@ def _iterate(tables, goal, qc, done, prev, tol, lam2, max_step, n_iters: int, ea
 
     def body(state):
         i, qc, done, prev = state
-        return (i + 1, *step(qc, done, prev))
+        return (i + 1, *step(qc, done, prev, i))
 
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
 
@@ -232,7 +255,7 @@ def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool
     b = qc.shape[0]
     if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
         return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit)[0]
-    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True)
+    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True, max_iters)
 
     def tail(lanes, valid):
         qc, done, prev = (a[lanes] for a in state)
@@ -309,6 +332,7 @@ def solve_limb_chains(
     tol,
     damping,
     max_step=0.3,
+    pace=0.0,
     *,
     max_iters: int,
     early_exit: bool = True,
@@ -319,6 +343,17 @@ def solve_limb_chains(
     ``goal (B, 3)`` contact-point targets in the root-link frame; non-finite
     goals are masked. Returns limb joints ``(B, L)``, the error ``(B,)`` (inf
     for masked lanes) and the converged flag ``(B,)``.
+
+    ``pace`` (traced; 0, the default, turns it off): with ``early_exit``, a lane
+    gives up, not converged, when one of its joints is held at a limit and even
+    ``pace`` times its last step's progress over the steps its budget has left
+    could not bring it within ``tol``: ``err - pace * (prev_err - err) * steps_left
+    > tol``. Such lanes creep towards a residual of centimetres (the limit blocks
+    the direct way) and would otherwise spend the whole budget; a lane that is
+    getting there gains a large fraction of its error per step. A lane whose
+    progress picks up again later (the other joints take over the blocked
+    motion) is lost, so the rule trades some success for time: the planner uses
+    it, with the same value in its sequential reference.
     """
     dt = chains.q.dtype
     tables = chains.tables()
@@ -334,7 +369,7 @@ def solve_limb_chains(
     tol = jnp.asarray(tol, dt)
     max_step = jnp.asarray(max_step, dt)
     b = qc0.shape[0]
-    opts = (tol, lam2, max_step)
+    opts = (tol, lam2, max_step, jnp.asarray(pace, dt))
     inf = jnp.full((b,), jnp.inf, dt)
 
     qc = _staged(tables, goal, qc0, ~finite, inf, opts, max_iters, early_exit)
@@ -367,6 +402,7 @@ def _solve_ik_impl(
     tol,
     damping,
     max_step,
+    pace,
     *,
     max_iters: int,
     early_exit: bool,
@@ -382,6 +418,7 @@ def _solve_ik_impl(
         tol,
         damping,
         max_step,
+        pace,
         max_iters=max_iters,
         early_exit=early_exit,
         restarts=restarts,
@@ -404,6 +441,7 @@ def solve_ik(
     tol=1e-3,
     damping=0.02,
     max_step=0.3,
+    pace=0.0,
     *,
     max_iters: int = 64,
     early_exit: bool = True,
@@ -426,6 +464,9 @@ def solve_ik(
     Restarts leave the start configuration behind, so a caller that wants the
     solution near ``q0`` (the planner) keeps ``restarts=0``. They need
     ``early_exit=True``.
+
+    ``pace`` (traced, default 0 = off): give up on lanes held at a joint limit that
+    cannot converge at their current progress; see :func:`solve_limb_chains`.
     """
     if restarts < 0:
         raise ValueError(f"restarts must be >= 0, got {restarts}")
@@ -441,6 +482,7 @@ def solve_ik(
         jnp.asarray(tol, dt),
         jnp.asarray(damping, dt),
         jnp.asarray(max_step, dt),
+        jnp.asarray(pace, dt),
         max_iters=max_iters,
         early_exit=early_exit,
         restarts=int(restarts),

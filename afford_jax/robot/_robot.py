@@ -152,13 +152,14 @@ class Robot:
         max_step: float = 0.3,
         max_iters: int = 64,
         restarts: int = 0,
+        pace: float = 0.0,
     ) -> IKResult:
         """Host IK: numpy in, names in, :class:`IKResult` of numpy arrays out.
 
         ``q0 (B, n_q)``, ``ee_names`` (B names from EE_NAMES), ``targets (B, 3)``
         world positions (non-finite ones come back not converged, err = inf),
-        ``roots (B, 7)``. A batch of size zero returns empty arrays. ``restarts``:
-        see :func:`afford_jax.robot.solve_ik`.
+        ``roots (B, 7)``. A batch of size zero returns empty arrays. ``restarts`` and
+        ``pace``: see :func:`afford_jax.robot.solve_ik`.
         """
         q0, roots = self._check_batch(q0, roots, "ik")
         b = q0.shape[0]
@@ -173,11 +174,16 @@ class Robot:
                 f"ik: need {b} end-effector names and targets of shape ({b}, 3), got {ee.shape[0]} and {targets.shape}"
             )
         if not (
-            tol > 0 and damping >= 0 and max_step > 0 and int(max_iters) >= 1 and restarts >= 0
+            tol > 0
+            and damping >= 0
+            and max_step > 0
+            and int(max_iters) >= 1
+            and restarts >= 0
+            and pace >= 0
         ):
             raise ValueError(
-                "ik: need tol > 0, damping >= 0, max_step > 0, max_iters >= 1, restarts >= 0; "
-                f"got {tol}, {damping}, {max_step}, {max_iters}, {restarts}"
+                "ik: need tol > 0, damping >= 0, max_step > 0, max_iters >= 1, restarts >= 0, "
+                f"pace >= 0; got {tol}, {damping}, {max_step}, {max_iters}, {restarts}, {pace}"
             )
         if b == 0:
             return IKResult(q=np.zeros((0, self.n_q)), err=np.zeros(0), converged=np.zeros(0, bool))
@@ -190,6 +196,7 @@ class Robot:
             tol,
             damping,
             max_step,
+            pace,
             max_iters=int(max_iters),
             restarts=int(restarts),
         )
