@@ -107,6 +107,17 @@ def test_unknown_key_names_field_and_file(tmp_path):
         load_scenario(p)
 
 
+def test_a_changed_file_is_parsed_again(tmp_path):
+    d = _base()
+    p = _write(tmp_path, d)
+    first = load_scenario(p)
+    assert load_scenario(p) == first
+    d["tables"][0]["height"] = first.tables[0].height + 0.1  # same file, new text
+    _write(tmp_path, d)
+    again = load_scenario(p)
+    assert again.tables[0].height == pytest.approx(first.tables[0].height + 0.1)
+
+
 def test_unknown_name_lists_available():
     with pytest.raises(ValueError, match="scenario_1a"):
         load_scenario("scenario_99")

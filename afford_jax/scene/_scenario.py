@@ -235,11 +235,18 @@ def available_scenarios() -> tuple[str, ...]:
     return tuple(sorted(names))
 
 
+# Parsed scenarios by (file, text): a sweep loads the same files once per cell, and parsing
+# cost about 6 ms a file. Scenarios are immutable, so sharing one is safe.
+_LOADED: dict[tuple, Scenario] = {}
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when installed
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario by shipped name (``"scenario_1a"``) or by YAML path.
 
     Raises ``ValueError`` naming the file and the offending field on a missing field,
-    a wrong type, a non-positive size or an unknown key.
+    a wrong type, a non-positive size or an unknown key. A file is parsed again only
+    when its text changed.
     """
     p = Path(name_or_path)
     if p.suffix.lower() in (".yaml", ".yml") or p.is_file():
@@ -247,13 +254,19 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ValueError(f"scenario file {str(p)!r} does not exist")
     else:
         p = scenario_path(str(name_or_path))
+    text = p.read_text()
+    key = (str(p.resolve()), text)
+    if key in _LOADED:
+        return _LOADED[key]
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.load(text, Loader=_YAML_LOADER)
     except yaml.YAMLError as e:
         raise ValueError(f"scenario file {str(p)!r} is not valid YAML: {e}") from e
     if not isinstance(data, dict):
         raise ValueError(f"scenario file {str(p)!r} must hold a mapping at the top level")
-    return parse_scenario(data, source=str(p))
+    sc = parse_scenario(data, source=str(p))
+    _LOADED[key] = sc
+    return sc
 
 
 def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
