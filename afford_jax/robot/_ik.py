@@ -174,6 +174,9 @@ def _take(tables, lanes):
 # A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
 # it is at a joint limit or at the closest reachable point; it stops and reports not converged.
 _STALL = 1e-7
+# With pace > 0, a lane that is not held at a limit may give up only after this many steps:
+# from a singular start (stretched limbs) the first steps of a solvable lane can be slow.
+_PACE_WARMUP = 8
 # Batches of at least _STAGE_MIN lanes run _FIRST iterations on every lane, then the lanes still
 # iterating are compacted into a sixteenth-size buffer (as many passes as they need), which stages
 # its own tail into buffers of half its size: most lanes converge early, and the tail should not
@@ -202,11 +205,13 @@ def _iterate(
     n_iters: int,
     early_exit: bool,
     budget=None,
+    taken0: int = 0,
 ):
     """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put.
 
     ``budget`` (static, default ``n_iters``) is the number of steps the solve has left
-    at the first of these iterations; the ``pace`` rule (:func:`solve_limb_chains`) reads it.
+    at the first of these iterations and ``taken0`` (static) the number it has taken;
+    the ``pace`` rule (:func:`solve_limb_chains`) reads them.
     """
     chain, lo, hi = tables
     eye = jnp.eye(3, dtype=qc.dtype)
@@ -218,17 +223,23 @@ def _iterate(
         e = goal - p
         err = safe_norm(e.T)
         left = (budget - i).astype(qc.dtype) if early_exit else 0.0
-        gain = prev - err  # inf at the first step; negative when a step overshot
-        pinned = jnp.any(moving & ((qc <= lo) | (qc >= hi)), axis=1)  # a joint held at a limit
-        slow = (pace > 0) & pinned & (gain >= 0) & (err - pace * gain * left > tol)
-        stalled = (err > tol) & ((jnp.abs(prev - err) < _STALL) | slow)
-        done = done | (err <= tol) | (early_exit & stalled)
         a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
         x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
         dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
         big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
         scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
-        qn = jnp.clip(qc + dq * scale, lo, hi)
+        qt = qc + dq * scale
+        qn = jnp.clip(qt, lo, hi)
+        # A limb joint at a limit, or one this step pushes past it: a lane bouncing on a limit
+        # is at it every other step.
+        pinned = jnp.any(moving & ((qc <= lo) | (qc >= hi) | (qt < lo) | (qt > hi)), axis=1)
+        gain = prev - err  # inf at the first step; negative when a step overshot
+        # Past _PACE_WARMUP steps any lane may give up (a lane whose error grew made no progress).
+        late = i + taken0 >= _PACE_WARMUP
+        slow = (pinned & (gain >= 0)) | late
+        slow = (pace > 0) & slow & (err - pace * jnp.maximum(gain, 0.0) * left > tol)
+        stalled = (err > tol) & ((jnp.abs(prev - err) < _STALL) | slow)
+        done = done | (err <= tol) | (early_exit & stalled)
         return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err)
 
     if not early_exit:
@@ -245,7 +256,9 @@ def _iterate(
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
 
 
-def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool, div: int = 16):
+def _staged(
+    tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool, div: int = 16, taken0=0
+):
     """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST.
 
     The tail runs in a ``1/div`` buffer, as many passes as it needs, and stages itself
@@ -254,13 +267,16 @@ def _staged(tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool
     """
     b = qc.shape[0]
     if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
-        return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit)[0]
-    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True, max_iters)
+        return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit, None, taken0)[0]
+    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True, max_iters, taken0)
 
     def tail(lanes, valid):
         qc, done, prev = (a[lanes] for a in state)
         t = _take(tables, lanes)
-        return _staged(t, goal[lanes], qc, done | ~valid, prev, opts, max_iters - _FIRST, True, 2)
+        rest = max_iters - _FIRST
+        return _staged(
+            t, goal[lanes], qc, done | ~valid, prev, opts, rest, True, 2, taken0 + _FIRST
+        )
 
     return map_compact(~state[1], bucket(b // div), tail, state[0])
 
@@ -345,15 +361,20 @@ def solve_limb_chains(
     for masked lanes) and the converged flag ``(B,)``.
 
     ``pace`` (traced; 0, the default, turns it off): with ``early_exit``, a lane
-    gives up, not converged, when one of its joints is held at a limit and even
-    ``pace`` times its last step's progress over the steps its budget has left
-    could not bring it within ``tol``: ``err - pace * (prev_err - err) * steps_left
-    > tol``. Such lanes creep towards a residual of centimetres (the limit blocks
-    the direct way) and would otherwise spend the whole budget; a lane that is
-    getting there gains a large fraction of its error per step. A lane whose
-    progress picks up again later (the other joints take over the blocked
-    motion) is lost, so the rule trades some success for time: the planner uses
-    it, with the same value in its sequential reference.
+    gives up, not converged, when even ``pace`` times its last step's progress
+    over the steps its budget has left could not bring it within ``tol``:
+    ``err - pace * max(prev_err - err, 0) * steps_left > tol``. The rule applies
+    from the first steps to a lane with a limb joint at a limit or pushed past
+    one by the step (and then only while its error falls), and to every lane
+    after ``_PACE_WARMUP`` steps (the first steps from a stretched, singular start
+    can be slow). Lanes pressed against a limit, bouncing on it, or creeping
+    towards a residual of centimetres would otherwise spend the whole budget; a
+    lane that is getting there gains a large fraction of its error per step.
+    Lanes the rule does not stop run exactly the same iterations; a lane whose
+    progress picks up late is lost (ARMAR-4, random reachable targets from the
+    neutral pose, 24 iterations: 12 of 2048; Talos: 94 of 2048), so the rule
+    trades some success for time. The planner uses it, with the same value in
+    its sequential reference.
     """
     dt = chains.q.dtype
     tables = chains.tables()
