@@ -74,15 +74,16 @@ def _first_plan_s() -> float:
 def _sweep_records(params: PlannerParams) -> list[dict]:
     """Plans per second of a warm sweep over the 2 m configurations (issue target: >= 20).
 
-    Twice: one cell at a time (``workers`` 1) and the local backend's default, one cell per
+    Twice: one cell at a time (``workers`` 1) and the local backend's default, two cells per
     CPU core in threads; the same plans either way.
     """
     from afford_jax.report import sweep
+    from afford_jax.report._sweep import default_workers
 
     grid = {"frontier": [params.frontier]}
     sweep(grid, list(SCENARIO_NAMES), [2.0], workers=1)  # compiles
     out = []
-    for workers in (1, os.cpu_count() or 1):
+    for workers in (1, default_workers()):
         t0 = time.perf_counter()
         rows = sweep(grid, list(SCENARIO_NAMES), [2.0], workers=workers)
         run_s = time.perf_counter() - t0

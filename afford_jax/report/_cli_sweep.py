@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--workers",
         type=int,
-        help="local backend: cells planned at a time, in threads (default: one per CPU core)",
+        help="local backend: cells planned at a time, in threads (default: two per CPU core)",
     )
     p.add_argument("--seed", type=int, default=0)
 

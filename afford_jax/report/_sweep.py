@@ -8,11 +8,13 @@ kernels (max_cand_dist, IK tolerance), so the cells of one scene share compiled
 kernels; ``frontier`` and ``lam`` change shapes or the support cloud and compile
 once per value.
 
-The local backend plans ``workers`` cells at a time in threads (default: one
+The local backend plans ``workers`` cells at a time in threads (default: two
 per CPU core): a search spends most of its time in XLA kernels, which release
-the GIL, so the cells of a sweep overlap on a multi-core machine. Every cell's
-plan is the same as alone; its timings are wall time shared with the other
-cells in flight.
+the GIL, so the cells of a sweep overlap, and with two searches per core one's
+host work and kernel launches overlap another's kernels (30 cells of the 2 m
+configurations on 2 cores: 13-15 plans/s with 2 threads, 17-20 with 4, 18-19
+with 8). Every cell's plan is the same as alone; its timings are wall time
+shared with the other cells in flight.
 """
 
 from __future__ import annotations
@@ -84,6 +86,11 @@ def _ray_results(todo: list, seed: int, base: dict, address: str | None):
             yield pending.pop(ref), ray.get(ref)
 
 
+def default_workers() -> int:
+    """Cells a local sweep plans at a time by default: two per CPU core (module docstring)."""
+    return 2 * (os.cpu_count() or 1)
+
+
 def sweep(
     grid: dict[str, list],
     scenarios: list[str],
@@ -102,11 +109,12 @@ def sweep(
     ``out_dir/sweep.csv`` as they finish and cells already there are skipped (resume).
     ``backend="ray"`` runs the cells as Ray tasks (on the cluster at ``address``, or a local
     Ray started here); the default ``"local"`` needs no Ray and plans ``workers`` cells at
-    a time in threads (default: the number of CPU cores; 1 plans them one after another).
+    a time in threads (default: twice the number of CPU cores; 1 plans them one after
+    another).
     """
     if backend not in ("local", "ray"):
         raise ValueError(f"unknown sweep backend {backend!r}; available: local, ray")
-    workers = (os.cpu_count() or 1) if workers is None else int(workers)
+    workers = default_workers() if workers is None else int(workers)
     if workers < 1:
         raise ValueError(f"workers must be >= 1, got {workers}")
     base = base or PlannerParams()
