@@ -18,6 +18,8 @@ import subprocess
 import sys
 import time
 
+import numpy as np
+
 from afford_jax.planner import (
     PlannerParams,
     ReferencePlanner,
@@ -71,11 +73,16 @@ def _first_plan_s() -> float:
     return time.perf_counter() - t0
 
 
+_SWEEP_RUNS = 7
+
+
 def _sweep_records(params: PlannerParams) -> list[dict]:
     """Plans per second of a warm sweep over the 2 m configurations (issue target: >= 20).
 
     Twice: one cell at a time (``workers`` 1) and the local backend's default, two cells per
-    CPU core in threads; the same plans either way.
+    CPU core in threads; the same plans either way. A five-cell sweep takes about half a
+    second and its wall time moves by a third between runs on a shared machine, so each
+    record is the median of ``_SWEEP_RUNS`` sweeps, with the slowest and fastest beside it.
     """
     from afford_jax.report import sweep
     from afford_jax.report._sweep import default_workers
@@ -84,9 +91,12 @@ def _sweep_records(params: PlannerParams) -> list[dict]:
     sweep(grid, list(SCENARIO_NAMES), [2.0], workers=1)  # compiles
     out = []
     for workers in (1, default_workers()):
-        t0 = time.perf_counter()
-        rows = sweep(grid, list(SCENARIO_NAMES), [2.0], workers=workers)
-        run_s = time.perf_counter() - t0
+        times = []
+        for _ in range(_SWEEP_RUNS):
+            t0 = time.perf_counter()
+            rows = sweep(grid, list(SCENARIO_NAMES), [2.0], workers=workers)
+            times.append(time.perf_counter() - t0)
+        run_s = float(np.median(times))
         out.append(
             {
                 "benchmark": "sweep",
@@ -98,6 +108,9 @@ def _sweep_records(params: PlannerParams) -> list[dict]:
                 "run_s": run_s,
                 "frontier": params.frontier,
                 "workers": workers,
+                "runs": _SWEEP_RUNS,
+                "per_s_min": len(rows) / max(times),
+                "per_s_max": len(rows) / min(times),
             }
         )
     return out
