@@ -3,6 +3,14 @@
 CPU compilation is slow, so compiled kernels are kept in JAX's persistent
 compilation cache (``$AFFORD_JAX_CACHE``, default ``~/.cache/afford_jax/xla``).
 Set ``AFFORD_JAX_CACHE=off`` to disable it.
+
+CPU computations run inline in the calling thread (``jax_cpu_enable_async_dispatch``
+off) unless ``JAX_CPU_ENABLE_ASYNC_DISPATCH`` is set: the planner reads every
+kernel's answer at once, so asynchronous dispatch only adds a hand-over to a pool
+thread per call. Replayed expansion-kernel calls of a search (scenario_1a, 2 m,
+frontier 8; best of three) ran 474 calls/s asynchronously and 625 inline from one
+thread, 1,328 and 1,447 from four and two threads. The setting takes effect only
+if the CPU backend has not started yet (importing afford_jax first ensures that).
 """
 
 from __future__ import annotations
@@ -16,11 +24,13 @@ _DONE = False
 
 
 def configure() -> None:
-    """Enable the persistent compilation cache once per process."""
+    """Inline CPU dispatch and the persistent compilation cache, once per process."""
     global _DONE
     if _DONE:
         return
     _DONE = True
+    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
+        jax.config.update("jax_cpu_enable_async_dispatch", False)
     where = os.environ.get("AFFORD_JAX_CACHE", str(Path.home() / ".cache" / "afford_jax" / "xla"))
     if where.lower() in ("off", "0", "none", ""):
         return
