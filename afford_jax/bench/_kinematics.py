@@ -11,7 +11,9 @@ starts from the neutral pose. Both solvers aim at the contact link's origin
 (our arrays get a zero contact offset, so the two solve identical problems),
 with a 1 mm tolerance and at most 64 iterations; ours restarts lanes that have not
 converged up to 3 times from fixed spread-out limb configurations (``restarts``),
-each restart with the same budget. The baseline is
+each restart with the same budget, and runs twice: with ``pace`` 0 (robot.ik's
+default) and 8 (lanes that cannot converge at their pace give up early; the
+planner's setting). The baseline is
 ``pk.PseudoInverseIK`` on the limb's ``SerialChain`` (from the parent of the
 limb's first joint to the contact link), one retry from the neutral limb
 configuration, clamped to the joint limits each step; rotation is taken out by
@@ -39,7 +41,10 @@ from afford_jax.bench import time_host, time_jitted
 _TOL = 1e-3
 _ITERS = 64
 _RESTARTS = 3  # ours: unconverged lanes restart up to 3 times (the baseline keeps one start)
-_PACE = 0.0  # robot.ik's default: no lane gives up early (see solve_limb_chains' pace)
+# Ours runs twice per problem: with robot.ik's default (pace 0: no lane gives up early) and with
+# pace 8, the planner's setting (solve_limb_chains: lanes that cannot converge in the budget left
+# at their pace stop early, which costs some success; both records give it).
+_PACES = (0.0, 8.0)
 _LIMBS = ("LH", "LF")
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
@@ -203,24 +208,29 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 jnp.asarray(_TOL, f32),
                 jnp.asarray(0.02, f32),
                 jnp.asarray(0.3, f32),
-                jnp.asarray(_PACE, f32),
             )
-            compile_s, run_s, res = time_jitted(kernel, *args, repeats=3, min_time=0.5)
-            err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
-            ours = {
-                "benchmark": "ik",
-                "impl": "afford_jax",
-                "batch": b,
-                "limb": name,
-                "per_s": b / run_s,
-                "success": float(np.mean(err <= _TOL)),
-                "compile_s": compile_s,
-                "run_s": run_s,
-                "err_p50_mm": float(np.percentile(err, 50) * 1e3),
-                "err_p99_mm": float(np.percentile(err, 99) * 1e3),
-                "restarts": _RESTARTS,
-                "pace": _PACE,
-            }
+            ours_all = []
+            for pace in _PACES:
+                compile_s, run_s, res = time_jitted(
+                    kernel, *args, jnp.asarray(pace, f32), repeats=3, min_time=0.5
+                )
+                err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
+                ours_all.append(
+                    {
+                        "benchmark": "ik",
+                        "impl": "afford_jax",
+                        "batch": b,
+                        "limb": name,
+                        "per_s": b / run_s,
+                        "success": float(np.mean(err <= _TOL)),
+                        "compile_s": compile_s,
+                        "run_s": run_s,
+                        "err_p50_mm": float(np.percentile(err, 50) * 1e3),
+                        "err_p99_mm": float(np.percentile(err, 99) * 1e3),
+                        "restarts": _RESTARTS,
+                        "pace": pace,
+                    }
+                )
             # Baseline: same targets, same start, same tolerance and iteration budget.
             n = min(b, _PK_IK_MAX)
             serial32 = pk.SerialChain(chain32, robot.ee_link[name], serial64._root.name)
@@ -264,8 +274,9 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
             }
             if n < b:
                 base["subset"] = n  # timed and scored on the first n lanes of the same targets
-            ours["speedup_vs_pk"] = ours["per_s"] / base["per_s"]
-            out += [ours, base]
+            for ours in ours_all:
+                ours["speedup_vs_pk"] = ours["per_s"] / base["per_s"]
+            out += [*ours_all, base]
     return out
 
 
