@@ -6,11 +6,12 @@ iteration takes a damped least-squares step ``dq = Jᵀ (J Jᵀ + λ² I)⁻¹ e
 limits its largest component to ``max_step`` rad, and clamps the result to the
 joint limits, so limits hold at every iteration. A lane stops changing once its
 error is within ``tol`` (per-lane convergence mask). ``max_iters`` is static;
-``tol``, ``damping`` and ``max_step`` are traced.
+``tol``, ``damping``, ``max_step`` and ``pace`` are traced.
 
 Non-finite targets (NaN or inf) are masked: the lane keeps ``q0`` and returns
 ``converged=False`` with ``err=inf``. Unreachable targets end at the closest
-point the iteration budget reaches and return ``converged=False`` with their
+point the iteration budget reaches (or, with ``pace > 0``, where the lane gave
+up; see :func:`solve_limb_chains`) and return ``converged=False`` with their
 finite residual.
 
 Explicit leading batch axis ``B``.
