@@ -8,9 +8,10 @@ CPU computations run inline in the calling thread (``jax_cpu_enable_async_dispat
 off) unless ``JAX_CPU_ENABLE_ASYNC_DISPATCH`` is set: the planner reads every
 kernel's answer at once, so asynchronous dispatch only adds a hand-over to a pool
 thread per call. Replayed expansion-kernel calls of a search (scenario_1a, 2 m,
-frontier 8; best of three) ran 474 calls/s asynchronously and 625 inline from one
-thread, 1,328 and 1,447 from four and two threads. The setting takes effect only
-if the CPU backend has not started yet (importing afford_jax first ensures that).
+frontier 8; best of three), asynchronous against inline: 500 against 578 calls/s
+from one thread, 898 against 1,510 from two, 1,229 against 1,533 from four. The
+setting takes effect only if the CPU backend has not started yet (importing
+afford_jax first ensures that).
 """
 
 from __future__ import annotations

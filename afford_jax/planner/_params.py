@@ -39,9 +39,10 @@ class PlannerParams:
     ik_iters: int = 24
     """IK iteration budget per candidate (static)."""
     ik_pace: float = 8.0
-    """IK gives up on a candidate once a joint is held at a limit and even this many times its
-    last step's progress over the steps left could not reach ik_tol (0: never; see
-    afford_jax.robot.solve_limb_chains). The sequential reference uses the same rule."""
+    """IK gives up on a candidate when even this many times its last step's progress over the
+    steps left could not reach ik_tol: from the start if a limb joint is at a limit, after 8
+    steps in any case (0: never; see afford_jax.robot.solve_limb_chains). The sequential
+    reference uses the same rule."""
     successors: str = "observed"
     """Successor poses of a path: "observed" (bigrams seen in training) or "all" poses."""
     max_iterations: int = 20_000

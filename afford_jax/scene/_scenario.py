@@ -9,6 +9,7 @@ and a test checks that the two agree.
 
 from __future__ import annotations
 
+import functools
 import math
 from pathlib import Path
 from typing import Annotated
@@ -235,10 +236,21 @@ def available_scenarios() -> tuple[str, ...]:
     return tuple(sorted(names))
 
 
-# Parsed scenarios by (file, text): a sweep loads the same files once per cell, and parsing
-# cost about 6 ms a file. Scenarios are immutable, so sharing one is safe.
-_LOADED: dict[tuple, Scenario] = {}
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when installed
+
+
+@functools.lru_cache(maxsize=64)
+def _parse_file(path: str, text: str) -> Scenario:
+    """A scenario file's text parsed and validated; kept per (file, text): a sweep loads the
+    same files once per cell, and parsing cost about 6 ms a file. Scenarios are immutable,
+    so sharing one is safe."""
+    try:
+        data = yaml.load(text, Loader=_YAML_LOADER)
+    except yaml.YAMLError as e:
+        raise ValueError(f"scenario file {path!r} is not valid YAML: {e}") from e
+    if not isinstance(data, dict):
+        raise ValueError(f"scenario file {path!r} must hold a mapping at the top level")
+    return parse_scenario(data, source=path)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
@@ -254,19 +266,7 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
             raise ValueError(f"scenario file {str(p)!r} does not exist")
     else:
         p = scenario_path(str(name_or_path))
-    text = p.read_text()
-    key = (str(p.resolve()), text)
-    if key in _LOADED:
-        return _LOADED[key]
-    try:
-        data = yaml.load(text, Loader=_YAML_LOADER)
-    except yaml.YAMLError as e:
-        raise ValueError(f"scenario file {str(p)!r} is not valid YAML: {e}") from e
-    if not isinstance(data, dict):
-        raise ValueError(f"scenario file {str(p)!r} must hold a mapping at the top level")
-    sc = parse_scenario(data, source=str(p))
-    _LOADED[key] = sc
-    return sc
+    return _parse_file(str(p), p.read_text())
 
 
 def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
