@@ -90,6 +90,32 @@ def test_ik_restarts_recover_lanes_and_stay_true_solutions(robot, pk_chain):
         robot.ik(q0[:1], names[:1], targets[:1], root[:1], restarts=-1)
 
 
+def test_ik_queue_answer_does_not_depend_on_the_schedule(robot):
+    """A lane's answer is the same wherever the queue schedules it (order, neighbours, batch)."""
+    from afford_jax.robot._cli import fk_targets
+
+    n = 1536
+    ee, targets, root = fk_targets(robot, n, seed=23)
+    targets[5::97] = np.nan  # masked lanes take no slot
+    targets[7::61] += np.array([0.0, 0.0, 3.0])  # unreachable: every restart runs
+    q0 = np.tile(robot.neutral, (n, 1))
+    names = np.array([EE_NAMES[e] for e in ee])
+    kw = dict(max_iters=32, restarts=2, pace=8.0)
+    ref = robot.ik(q0, list(names), targets, root, **kw)
+    perm = np.random.default_rng(3).permutation(n)
+    shuffled = robot.ik(q0[perm], list(names[perm]), targets[perm], root[perm], **kw)
+    np.testing.assert_array_equal(shuffled.q, ref.q[perm])
+    np.testing.assert_array_equal(shuffled.err, ref.err[perm])
+    np.testing.assert_array_equal(shuffled.converged, ref.converged[perm])
+    # The first 600 lanes alone: a smaller queue, other neighbours, the same answers.
+    part = robot.ik(q0[:600], list(names[:600]), targets[:600], root[:600], **kw)
+    np.testing.assert_array_equal(part.q, ref.q[:600])
+    np.testing.assert_array_equal(part.converged, ref.converged[:600])
+    assert not np.any(ref.converged[5::97]) and np.all(np.isinf(ref.err[5::97]))
+    assert not np.any(ref.converged[7::61])
+    assert ref.converged.mean() > 0.9
+
+
 def test_ik_pace_gives_up_on_lanes_that_cannot_converge(robot):
     from afford_jax.robot._cli import fk_targets
 

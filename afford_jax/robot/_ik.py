@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
-from afford_jax._lanes import bucket, map_compact
+from afford_jax._lanes import bucket
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
 from afford_jax.robot._jit import KernelJit
@@ -164,14 +164,15 @@ _STALL = 1e-7
 # With pace > 0, a lane that is not held at a limit may give up only after this many steps:
 # from a singular start (stretched limbs) the first steps of a solvable lane can be slow.
 _PACE_WARMUP = 8
-# Batches of at least _STAGE_MIN lanes run _FIRST iterations on every lane, then the lanes still
-# iterating are compacted into a sixteenth-size buffer (as many passes as they need), which stages
-# its own tail into buffers of half its size: most lanes converge early, and the tail should not
-# cost full-batch iterations. A pass's work is proportional to its buffer (C lanes for _FIRST
-# iterations, then C/2, ...), so passes of a small buffer cost no more than one pass of a large
-# buffer, and less when the tail is smaller than the large buffer.
-_STAGE_MIN = 512
-_FIRST = 16
+# Batches of at least _QUEUE_MIN lanes, and every solve with restarts, run as a queue
+# (:func:`_solve_queue`): _SLOTS lanes iterate at once and every _TURN iterations a lane whose
+# attempt has ended restarts in place or hands its slot to the next problem, so a slot never
+# waits for the slowest lane of its batch. When the queue is empty the slots still iterating
+# move into a buffer of half the size, down to _MIN_SLOTS.
+_QUEUE_MIN = 512
+_SLOTS = 2048
+_MIN_SLOTS = 16
+_TURN = 4
 
 
 def _restart_fractions(r: int, n: int) -> np.ndarray:
@@ -179,58 +180,57 @@ def _restart_fractions(r: int, n: int) -> np.ndarray:
     return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
 
 
-def _iterate(
-    tables,
-    goal,
-    qc,
-    done,
-    prev,
-    tol,
-    lam2,
-    max_step,
-    pace,
-    n_iters: int,
-    early_exit: bool,
-    budget=None,
-    taken0: int = 0,
-):
-    """``n_iters`` damped least-squares iterations of lanes ``(B, L)``; done lanes stay put.
+def _step(tables, goal, opts, budget: int, qc, done, prev, i, early_exit: bool = True):
+    """One damped least-squares iteration of lanes ``(B, L)`` that have taken ``i`` steps.
 
-    ``budget`` (static, default ``n_iters``) is the number of steps the solve has left
-    at the first of these iterations and ``taken0`` (static) the number it has taken;
-    the ``pace`` rule (:func:`solve_limb_chains`) reads them.
+    Done lanes stay put. A lane is done once within ``tol``, once it has stalled
+    (or, with ``pace > 0``, given up: :func:`solve_limb_chains`), or at a step
+    with ``i >= budget``, where it only measures its error (without
+    ``early_exit`` only ``tol`` stops a lane). ``i`` is a scalar or per lane
+    ``(B,)``. Returns ``(qc, done, prev, err)`` with ``err`` the error
+    of the incoming ``qc``.
     """
     chain, lo, hi = tables
+    tol, lam2, max_step, pace = opts
     eye = jnp.eye(3, dtype=qc.dtype)
     moving = chain[2].T != 0  # (B, L): real joints, not padding
-    budget = n_iters if budget is None else budget
+    p, jac = _chain_point(chain, qc)
+    e = goal - p
+    err = safe_norm(e.T)
+    left = jnp.asarray(budget - i, qc.dtype)
+    a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
+    x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
+    dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
+    big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
+    scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
+    qt = qc + dq * scale
+    qn = jnp.clip(qt, lo, hi)
+    # A limb joint at a limit, or one this step pushes past it: a lane bouncing on a limit
+    # is at it every other step.
+    pinned = jnp.any(moving & ((qc <= lo) | (qc >= hi) | (qt < lo) | (qt > hi)), axis=1)
+    gain = prev - err  # inf at the first step; negative when a step overshot
+    # Past _PACE_WARMUP steps any lane may give up (a lane whose error grew made no progress).
+    slow = (pinned & (gain >= 0)) | (i >= _PACE_WARMUP)
+    slow = (pace > 0) & slow & (err - pace * jnp.maximum(gain, 0.0) * left > tol)
+    stalled = (err > tol) & ((jnp.abs(prev - err) < _STALL) | slow)
+    done = done | (err <= tol) | (early_exit & (stalled | (i >= budget)))
+    return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err), err
 
-    def step(qc, done, prev, i=0):
-        p, jac = _chain_point(chain, qc)
-        e = goal - p
-        err = safe_norm(e.T)
-        left = (budget - i).astype(qc.dtype) if early_exit else 0.0
-        a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
-        x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
-        dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
-        big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
-        scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
-        qt = qc + dq * scale
-        qn = jnp.clip(qt, lo, hi)
-        # A limb joint at a limit, or one this step pushes past it: a lane bouncing on a limit
-        # is at it every other step.
-        pinned = jnp.any(moving & ((qc <= lo) | (qc >= hi) | (qt < lo) | (qt > hi)), axis=1)
-        gain = prev - err  # inf at the first step; negative when a step overshot
-        # Past _PACE_WARMUP steps any lane may give up (a lane whose error grew made no progress).
-        late = i + taken0 >= _PACE_WARMUP
-        slow = (pinned & (gain >= 0)) | late
-        slow = (pace > 0) & slow & (err - pace * jnp.maximum(gain, 0.0) * left > tol)
-        stalled = (err > tol) & ((jnp.abs(prev - err) < _STALL) | slow)
-        done = done | (err <= tol) | (early_exit & stalled)
-        return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err)
 
+def _iterate(tables, goal, qc, done, opts, n_iters: int, early_exit: bool):
+    """``n_iters`` iterations of lanes ``(B, L)`` from ``qc``; returns the final joints.
+
+    With ``early_exit`` the loop ends once every lane is done; without it every
+    lane that is not within ``tol`` runs all ``n_iters`` steps (no stall test), a
+    fixed loop that reverse-mode differentiation can go through.
+    """
+    prev = jnp.full(qc.shape[:1], jnp.inf, qc.dtype)
     if not early_exit:
-        return jax.lax.fori_loop(0, n_iters, lambda _, s: step(*s), (qc, done, prev))
+
+        def fixed(i, s):
+            return _step(tables, goal, opts, n_iters, *s, i, early_exit=False)[:3]
+
+        return jax.lax.fori_loop(0, n_iters, fixed, (qc, done, prev))[0]
 
     def cond(state):
         i, _, done, _ = state
@@ -238,39 +238,169 @@ def _iterate(
 
     def body(state):
         i, qc, done, prev = state
-        return (i + 1, *step(qc, done, prev, i))
+        return (i + 1, *_step(tables, goal, opts, n_iters, qc, done, prev, i)[:3])
 
-    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1:]
-
-
-def _staged(
-    tables, goal, qc, done, prev, opts, max_iters: int, early_exit: bool, div: int = 16, taken0=0
-):
-    """All iterations of a solve; a large batch compacts its unconverged tail after _FIRST.
-
-    The tail runs in a ``1/div`` buffer, as many passes as it needs, and stages itself
-    into buffers of half its size, _FIRST iterations at a time, while it has at least
-    _STAGE_MIN lanes.
-    """
-    b = qc.shape[0]
-    if not (early_exit and b >= _STAGE_MIN and max_iters > _FIRST):
-        return _iterate(tables, goal, qc, done, prev, *opts, max_iters, early_exit, None, taken0)[0]
-    state = _iterate(tables, goal, qc, done, prev, *opts, _FIRST, True, max_iters, taken0)
-
-    def tail(lanes, valid):
-        qc, done, prev = (a[lanes] for a in state)
-        t = _take(tables, lanes)
-        rest = max_iters - _FIRST
-        return _staged(
-            t, goal[lanes], qc, done | ~valid, prev, opts, rest, True, 2, taken0 + _FIRST
-        )
-
-    return map_compact(~state[1], bucket(b // div), tail, state[0])
+    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1]
 
 
 def _residual(tables, goal, qc):
     p, _ = _chain_point(tables[0], qc)
     return safe_norm((goal - p).T)
+
+
+def _select(mask, new, old, axis: int = 0):
+    """``where(mask, new, old)`` with ``mask (C,)`` on axis ``axis`` of the arrays."""
+    shape = [1] * new.ndim
+    shape[axis] = mask.shape[0]
+    return jnp.where(mask.reshape(shape), new, old)
+
+
+def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int):
+    """The attempts of every ``pending`` lane of ``(B, L)`` as a queue of slots: (joints, error).
+
+    A slot holds one problem: its tables, joints, steps taken, attempt and best
+    result so far. Every _TURN iterations the slots whose attempt has ended
+    (within tol, stalled, given up or out of budget) either restart in place,
+    from the next of the fixed restart configurations, or write their best
+    result and take the next pending lane, in lane order. Each lane runs exactly
+    the iterations of a solve on its own, so the answer does not depend on the
+    schedule. Lanes that are not pending keep ``qc0`` with an infinite error.
+    """
+    chain, lo, hi = tables
+    b, n_l = qc0.shape
+    dt = qc0.dtype
+    tol = opts[0]
+    inf = jnp.asarray(jnp.inf, dt)
+    order = jnp.nonzero(pending, size=b, fill_value=0)[0]  # the queue: pending lanes, in order
+    n_pend = jnp.sum(pending.astype(jnp.int32))
+    fracs = jnp.asarray(np.stack([_restart_fractions(r, n_l) for r in range(max(restarts, 1))]))
+
+    def gather(lanes):
+        t_chain, t_lo, t_hi = _take(tables, lanes)
+        return {"tab": (t_chain, t_lo, t_hi), "goal": goal[lanes], "q0": qc0[lanes]}
+
+    def empty(c):
+        zero = jnp.zeros(c, jnp.int32)
+        st = gather(zero)
+        return {
+            **st,
+            "pid": jnp.full(c, b, jnp.int32),
+            "active": jnp.zeros(c, bool),
+            "qc": st["q0"],
+            "done": jnp.ones(c, bool),
+            "prev": jnp.full(c, inf),
+            "fin": jnp.full(c, inf),
+            "it": zero,
+            "att": zero,
+            "best_q": st["q0"],
+            "best_err": jnp.full(c, inf),
+        }
+
+    def refill(st, nxt):
+        free = ~st["active"]
+        src = nxt + jnp.cumsum(free.astype(jnp.int32)) - 1
+        take = free & (src < n_pend)
+        lane = order[jnp.clip(src, 0, b - 1)]
+        new = gather(lane)
+        chain_n, lo_n, hi_n = new["tab"]
+        chain_o, lo_o, hi_o = st["tab"]
+        st = dict(st)
+        st["tab"] = (
+            tuple(_select(take, a, o, axis=1) for a, o in zip(chain_n, chain_o, strict=True)),
+            _select(take, lo_n, lo_o),
+            _select(take, hi_n, hi_o),
+        )
+        for k in ("goal", "q0"):
+            st[k] = _select(take, new[k], st[k])
+        st["qc"] = _select(take, new["q0"], st["qc"])
+        st["best_q"] = _select(take, new["q0"], st["best_q"])
+        st["pid"] = jnp.where(take, lane, st["pid"])
+        st["active"] = st["active"] | take
+        st["done"] = st["done"] & ~take
+        for k in ("prev", "fin", "best_err"):
+            st[k] = jnp.where(take, inf, st[k])
+        for k in ("it", "att"):
+            st[k] = jnp.where(take, 0, st[k])
+        return st, nxt + jnp.sum(take.astype(jnp.int32))
+
+    def iterate(st):
+        def one(_, s):
+            qc, done, prev, it, fin = s
+            qn, dn, pv, err = _step(st["tab"], st["goal"], opts, max_iters, qc, done, prev, it)
+            return qn, dn, pv, it + (~done).astype(jnp.int32), jnp.where(dn & ~done, err, fin)
+
+        s = (st["qc"], st["done"], st["prev"], st["it"], st["fin"])
+        qc, done, prev, it, fin = jax.lax.fori_loop(0, _TURN, one, s)
+        return {**st, "qc": qc, "done": done, "prev": prev, "it": it, "fin": fin}
+
+    def turn(st, out_q, out_err):
+        """Slots whose attempt ended: keep the best, then restart in place or retire."""
+        ended = st["active"] & st["done"]
+        better = ended & (st["fin"] < st["best_err"])
+        best_q = _select(better, st["qc"], st["best_q"])
+        best_err = jnp.where(better, st["fin"], st["best_err"])
+        retire = ended & ((best_err <= tol) | (st["att"] >= restarts))
+        again = ended & ~retire
+        at = jnp.where(retire, st["pid"], b)  # b: out of range, dropped
+        out_q = out_q.at[at].set(best_q, mode="drop")
+        out_err = out_err.at[at].set(best_err, mode="drop")
+        att = st["att"] + again.astype(jnp.int32)
+        _, lo_s, hi_s = st["tab"]
+        start = lo_s + (hi_s - lo_s) * fracs[jnp.maximum(att - 1, 0)]
+        st = {
+            **st,
+            "best_q": best_q,
+            "best_err": best_err,
+            "att": att,
+            "qc": _select(again, start, st["qc"]),
+            "done": st["done"] & ~again,
+            "prev": jnp.where(again, inf, st["prev"]),
+            "fin": jnp.where(again, inf, st["fin"]),
+            "it": jnp.where(again, 0, st["it"]),
+            "active": st["active"] & ~retire,
+            "pid": jnp.where(retire, b, st["pid"]),
+        }
+        return st, out_q, out_err
+
+    def phase(carry, c_next: int):
+        """Iterate until every slot is done, or the queue is empty and ``c_next`` slots suffice."""
+
+        def cond(cs):
+            st, nxt, _, _ = cs
+            n_act = jnp.sum(st["active"].astype(jnp.int32))
+            return (n_act > 0) & ((nxt < n_pend) | (n_act > c_next))
+
+        def body(cs):
+            st, nxt, out_q, out_err = cs
+            st, out_q, out_err = turn(iterate(st), out_q, out_err)
+            st, nxt = refill(st, nxt)
+            return st, nxt, out_q, out_err
+
+        return jax.lax.while_loop(cond, body, carry)
+
+    def shrink(st, c: int):
+        """The active slots (at most ``c``) moved into a buffer of ``c`` slots."""
+        keep = jnp.nonzero(st["active"], size=c, fill_value=0)[0]
+        t_chain, t_lo, t_hi = st["tab"]
+        moved = {k: v[keep] for k, v in st.items() if k != "tab"}
+        moved["tab"] = (tuple(a[:, keep] for a in t_chain), t_lo[keep], t_hi[keep])
+        # Padding rows repeat slot 0 and must stay inactive.
+        real = jnp.arange(c) < jnp.sum(st["active"].astype(jnp.int32))
+        moved["active"] = moved["active"] & real
+        moved["done"] = moved["done"] | ~real
+        moved["pid"] = jnp.where(real, moved["pid"], b)
+        return moved
+
+    sizes = [min(_SLOTS, bucket(b))]
+    while sizes[-1] > _MIN_SLOTS:
+        sizes.append(sizes[-1] // 2)
+    st, nxt = refill(empty(sizes[0]), jnp.int32(0))
+    carry = (st, nxt, qc0, jnp.full(b, inf))
+    for c_next in [*sizes[1:], 0]:
+        st, nxt, out_q, out_err = phase(carry, c_next)
+        carry = (shrink(st, c_next) if c_next else st, nxt, out_q, out_err)
+    _, _, out_q, out_err = carry
+    return out_q, out_err
 
 
 @jdc.pytree_dataclass
@@ -393,25 +523,11 @@ def solve_limb_chains(
     max_step = jnp.asarray(max_step, dt)
     b = qc0.shape[0]
     opts = (tol, lam2, max_step, jnp.asarray(pace, dt))
-    inf = jnp.full((b,), jnp.inf, dt)
-
-    qc = _staged(tables, goal, qc0, ~finite, inf, opts, max_iters, early_exit)
-    err = _residual(tables, goal, qc)
-    for r in range(restarts):
-        # Lanes that did not converge start again from a fixed spread of limb configurations.
-        frac = _restart_fractions(r, qc.shape[1])
-
-        def attempt(lanes, valid, frac=frac):
-            t = _take(tables, lanes)
-            qs = t[1] + (t[2] - t[1]) * frac
-            q_r = _staged(t, goal[lanes], qs, ~valid, inf[lanes], opts, max_iters, True)
-            return q_r, _residual(t, goal[lanes], q_r)
-
-        pending = finite & ~(err <= tol)
-        q_r, err_r = map_compact(pending, bucket(b // 16), attempt, (qc, err))
-        better = err_r < err
-        qc = jnp.where(better[:, None], q_r, qc)
-        err = jnp.where(better, err_r, err)
+    if early_exit and (restarts or b >= _QUEUE_MIN):
+        qc, err = _solve_queue(tables, goal, qc0, finite, opts, max_iters, restarts)
+    else:
+        qc = _iterate(tables, goal, qc0, ~finite, opts, max_iters, early_exit)
+        err = _residual(tables, goal, qc)
     converged = finite & (err <= tol)
     return qc, jnp.where(finite, err, jnp.inf), converged
 
