@@ -149,7 +149,7 @@ class Robot:
         roots,
         tol: float = 1e-3,
         damping: float = 0.02,
-        max_step: float = 0.3,
+        max_step: float = 0.5,
         max_iters: int = 64,
         restarts: int = 0,
         pace: float = 0.0,
