@@ -9,7 +9,8 @@ IK (``benchmark="ik"``): position-only limb IK for one arm (LH) and one leg
 of the body at the neutral pose, so every target is reachable); every solve
 starts from the neutral pose. Both solvers aim at the contact link's origin
 (our arrays get a zero contact offset, so the two solve identical problems),
-with a 1 mm tolerance and at most 64 iterations; ours restarts lanes that have not
+with a 1 mm tolerance and at most 64 iterations (ours with robot.ik's damping and
+max_step); ours restarts lanes that have not
 converged up to 3 times from fixed spread-out limb configurations (``restarts``),
 each restart with the same budget, and runs twice: with ``pace`` 0 (robot.ik's
 default) and 8 (lanes that cannot converge at their pace give up early; the
@@ -182,7 +183,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     import pytorch_kinematics as pk
     import torch
 
-    from afford_jax.robot._ik import _solve_ik
+    from afford_jax.robot._ik import DAMPING, MAX_STEP, _solve_ik
     from afford_jax.robot._jit import CPU_OPTIONS
 
     # Zero contact offsets: both solvers aim at the contact link's origin.
@@ -206,8 +207,8 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 jnp.asarray(target, f32),
                 jnp.asarray(np.tile(root7, (b, 1)), f32),
                 jnp.asarray(_TOL, f32),
-                jnp.asarray(0.02, f32),
-                jnp.asarray(0.3, f32),
+                jnp.asarray(DAMPING, f32),  # robot.ik's defaults
+                jnp.asarray(MAX_STEP, f32),
             )
             ours_all = []
             for pace in _PACES:

@@ -175,6 +175,11 @@ _MIN_SLOTS = 16
 _TURN = 4
 
 
+# Defaults of the solver's traced options (robot.ik, solve_ik, solve_limb_chains).
+DAMPING = 0.02  # λ, m
+MAX_STEP = 0.5  # rad per iteration
+
+
 def _restart_fractions(r: int, n: int) -> np.ndarray:
     """Start of restart ``r`` as fractions of each limb joint's range (fixed, so solves are deterministic)."""
     return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
@@ -479,7 +484,7 @@ def solve_limb_chains(
     goal: jax.Array,
     tol,
     damping,
-    max_step=0.5,
+    max_step=MAX_STEP,
     pace=0.0,
     *,
     max_iters: int,
@@ -578,8 +583,8 @@ def solve_ik(
     target,
     root,
     tol=1e-3,
-    damping=0.02,
-    max_step=0.5,
+    damping=DAMPING,
+    max_step=MAX_STEP,
     pace=0.0,
     *,
     max_iters: int = 64,

@@ -9,7 +9,7 @@ import numpy as np
 
 from afford_jax.robot._arrays import RobotArrays, build_arrays
 from afford_jax.robot._fk import contact_points, fk_links
-from afford_jax.robot._ik import IKResult, solve_ik
+from afford_jax.robot._ik import DAMPING, MAX_STEP, IKResult, solve_ik
 from afford_jax.robot._profile import EE_NAMES, RobotProfile, load_profile
 from afford_jax.robot._transforms import matrix_to_quat_np
 from afford_jax.robot._urdf import parse_urdf
@@ -148,8 +148,8 @@ class Robot:
         targets,
         roots,
         tol: float = 1e-3,
-        damping: float = 0.02,
-        max_step: float = 0.5,
+        damping: float = DAMPING,
+        max_step: float = MAX_STEP,
         max_iters: int = 64,
         restarts: int = 0,
         pace: float = 0.0,
