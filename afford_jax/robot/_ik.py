@@ -260,12 +260,15 @@ def _select(mask, new, old, axis: int = 0):
     return jnp.where(mask.reshape(shape), new, old)
 
 
-def _solve_queue(fetch, qc0, pending, opts, max_iters: int, restarts: int, slots: int):
+def _solve_queue(
+    fetch, qc0, pending, opts, max_iters: int, restarts: int, slots: int, min_slots: int
+):
     """The attempts of every ``pending`` lane of ``(B, L)`` as a queue of slots: (joints, error).
 
     ``fetch(lanes)`` gives the iteration tables (:meth:`LimbChains.tables` layout) and
-    goals ``(C, 3)`` of lanes ``lanes (C,)``; ``qc0 (B, L)`` are the lanes' starts and
-    ``slots`` the size of the first buffer.
+    goals ``(C, 3)`` of lanes ``lanes (C,)``; ``qc0 (B, L)`` are the lanes' starts,
+    ``slots`` the size of the first buffer and ``min_slots`` that of the last (each
+    buffer size is one more copy of the iteration to compile).
 
     A slot holds one problem: its tables, joints, steps taken, attempt and best
     result so far. Every _TURN iterations the slots whose attempt has ended
@@ -399,8 +402,8 @@ def _solve_queue(fetch, qc0, pending, opts, max_iters: int, restarts: int, slots
         moved["pid"] = jnp.where(real, moved["pid"], b)
         return moved
 
-    sizes = [max(int(slots), _MIN_SLOTS)]
-    while sizes[-1] > _MIN_SLOTS:
+    sizes = [max(int(slots), int(min_slots))]
+    while sizes[-1] // 2 >= min_slots:
         sizes.append(sizes[-1] // 2)
     st, nxt = refill(empty(sizes[0]), jnp.int32(0))
     carry = (st, nxt, qc0, jnp.full(b, inf))
@@ -540,6 +543,7 @@ def solve_limb_chains(
             max_iters,
             restarts,
             min(_SLOTS, bucket(b)),
+            _MIN_SLOTS,
         )
     else:
         qc = _iterate(tables, goal, qc0, ~finite, opts, max_iters, early_exit)
@@ -566,8 +570,8 @@ def solve_limb_rows(
     The planner's case: every placed pose's contact end effectors, each against
     its support candidates, over the chains of the configuration poses. Only the
     ``pending`` lanes with a finite goal are solved, ``slots`` at a time, as a
-    queue (each lane runs the iterations of :func:`solve_limb_chains`, with early
-    exit and no restarts); the others return the chain's start joints with an
+    queue of one buffer (each lane runs the iterations of :func:`solve_limb_chains`,
+    with early exit and no restarts); the others return the chain's start joints with an
     infinite error. ``rows (N,)`` int, ``goal (N, 3)`` in the root-link frame,
     ``pending (N,)`` bool. Returns limb joints ``(N, L)``, the error ``(N,)`` and
     the converged flag ``(N,)``.
@@ -581,7 +585,7 @@ def solve_limb_rows(
     def fetch(lanes):
         return chains.rows(rows[lanes]).tables(), goal[lanes]
 
-    qc, err = _solve_queue(fetch, chains.q[rows], pending, opts, max_iters, 0, slots)
+    qc, err = _solve_queue(fetch, chains.q[rows], pending, opts, max_iters, 0, slots, slots)
     return qc, err, pending & (err <= tol)
 
 
