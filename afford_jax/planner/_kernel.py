@@ -21,7 +21,7 @@ from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, ranked_query
 from afford_jax.ngram import NgramTables, score_next
-from afford_jax.robot import LimbChains, RobotArrays, solve_limb_rows
+from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
 
 _HANDS = 2  # end effectors 0, 1 are hands (LH, RH); 2, 3 feet (LF, RF)
 
@@ -241,30 +241,41 @@ def validate_poses(
     row = (4 * pose[:, None] + jnp.arange(4, dtype=pose.dtype)[None]).reshape(-1)  # (B*4,)
     need = support.reshape(-1) & best_ok[:, 0]
     n_l = data.chains.q.shape[1]
-    to_root = _quat_conj(data.root_quat)
-    ik = functools.partial(
-        solve_limb_rows,
-        data.chains,
-        tol=ik_tol,
-        damping=ik_damping,
-        pace=ik_pace,
-        max_iters=ik_iters,
-        slots=bucket(b * 4 // 16, 32),
+
+    def ik(lane, target, valid):
+        chains = data.chains.rows(row[lane])
+        goal = _quat_rotate_rows(_quat_conj(data.root_quat), target - root_pos[lane // 4])
+        qc, _, conv = solve_limb_chains(
+            chains, goal, ik_tol, ik_damping, pace=ik_pace, max_iters=ik_iters
+        )
+        return conv & valid, qc
+
+    chain_q0 = data.chains.q[row]  # (B*4, L)
+    conv0, qc_0 = _map_compact(
+        need,
+        bucket(b * 4 // 16, 32),
+        lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
+        (jnp.zeros(b * 4, bool), chain_q0),
     )
-    root_of = jnp.repeat(root_pos, 4, axis=0)  # (B*4, 3): the root of each lane's pose
-    qc_0, _, conv0 = ik(row, _quat_rotate_rows(to_root, best_pos[:, 0] - root_of), need)
     retry = need & ~conv0
     if m > 1:
         cand_pos, cand_e, cand_ok = _candidates(data, ee_pos, retry.reshape(b, 4), radius, m)
         # Rank 0 of the full ranking is the candidate already tried.
         cand_pos = cand_pos.at[:, 0].set(best_pos[:, 0])
         cand_e = cand_e.at[:, 0].set(best_e[:, 0])
-        rest = (retry[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
-        goal = _quat_rotate_rows(to_root, cand_pos[:, 1:] - root_of[:, None]).reshape(-1, 3)
-        qc_r, _, convr = ik(jnp.repeat(row, m - 1), goal, rest)
     else:
         cand_pos, cand_e, cand_ok = best_pos, best_e, best_ok
-        convr, qc_r = jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_l), q0.dtype)
+    rest = (retry[:, None] & cand_ok[:, 1:]).reshape(-1)  # (B*4*(M-1),)
+    convr, qc_r = (
+        _map_compact(
+            rest,
+            bucket(b * 4 // 16, 32),
+            lambda ln, ok: ik(ln // (m - 1), cand_pos[ln // (m - 1), 1 + ln % (m - 1)], ok),
+            (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
+        )
+        if m > 1
+        else (jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_l), q0.dtype))
+    )
     hit = jnp.concatenate([conv0[:, None], convr.reshape(b * 4, m - 1)], axis=1)  # (B*4, M) by rank
     first = jnp.argmax(hit, axis=1)  # the best-ranked converged candidate (0 when none)
     found = jnp.any(hit, axis=1)

@@ -260,15 +260,8 @@ def _select(mask, new, old, axis: int = 0):
     return jnp.where(mask.reshape(shape), new, old)
 
 
-def _solve_queue(
-    fetch, qc0, pending, opts, max_iters: int, restarts: int, slots: int, min_slots: int
-):
+def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int):
     """The attempts of every ``pending`` lane of ``(B, L)`` as a queue of slots: (joints, error).
-
-    ``fetch(lanes)`` gives the iteration tables (:meth:`LimbChains.tables` layout) and
-    goals ``(C, 3)`` of lanes ``lanes (C,)``; ``qc0 (B, L)`` are the lanes' starts,
-    ``slots`` the size of the first buffer and ``min_slots`` that of the last (each
-    buffer size is one more copy of the iteration to compile).
 
     A slot holds one problem: its tables, joints, steps taken, attempt and best
     result so far. Every _TURN iterations the slots whose attempt has ended
@@ -278,6 +271,7 @@ def _solve_queue(
     the iterations of a solve on its own, so the answer does not depend on the
     schedule. Lanes that are not pending keep ``qc0`` with an infinite error.
     """
+    chain, lo, hi = tables
     b, n_l = qc0.shape
     dt = qc0.dtype
     tol = opts[0]
@@ -287,8 +281,8 @@ def _solve_queue(
     fracs = jnp.asarray(np.stack([_restart_fractions(r, n_l) for r in range(max(restarts, 1))]))
 
     def gather(lanes):
-        tab, goal = fetch(lanes)
-        return {"tab": tab, "goal": goal, "q0": qc0[lanes]}
+        t_chain, t_lo, t_hi = _take(tables, lanes)
+        return {"tab": (t_chain, t_lo, t_hi), "goal": goal[lanes], "q0": qc0[lanes]}
 
     def empty(c):
         zero = jnp.zeros(c, jnp.int32)
@@ -402,8 +396,8 @@ def _solve_queue(
         moved["pid"] = jnp.where(real, moved["pid"], b)
         return moved
 
-    sizes = [max(int(slots), int(min_slots))]
-    while sizes[-1] // 2 >= min_slots:
+    sizes = [min(_SLOTS, bucket(b))]
+    while sizes[-1] > _MIN_SLOTS:
         sizes.append(sizes[-1] // 2)
     st, nxt = refill(empty(sizes[0]), jnp.int32(0))
     carry = (st, nxt, qc0, jnp.full(b, inf))
@@ -535,58 +529,12 @@ def solve_limb_chains(
     b = qc0.shape[0]
     opts = (tol, lam2, max_step, jnp.asarray(pace, dt))
     if early_exit and (restarts or b >= _QUEUE_MIN):
-        qc, err = _solve_queue(
-            lambda lanes: (_take(tables, lanes), goal[lanes]),
-            qc0,
-            finite,
-            opts,
-            max_iters,
-            restarts,
-            min(_SLOTS, bucket(b)),
-            _MIN_SLOTS,
-        )
+        qc, err = _solve_queue(tables, goal, qc0, finite, opts, max_iters, restarts)
     else:
         qc = _iterate(tables, goal, qc0, ~finite, opts, max_iters, early_exit)
         err = _residual(tables, goal, qc)
     converged = finite & (err <= tol)
     return qc, jnp.where(finite, err, jnp.inf), converged
-
-
-def solve_limb_rows(
-    chains: LimbChains,
-    rows: jax.Array,
-    goal: jax.Array,
-    pending: jax.Array,
-    tol,
-    damping=DAMPING,
-    max_step=MAX_STEP,
-    pace=0.0,
-    *,
-    max_iters: int,
-    slots: int,
-):
-    """IK of many problems over few chains: lane ``i`` moves chain ``rows[i]`` towards ``goal[i]`` (traceable).
-
-    The planner's case: every placed pose's contact end effectors, each against
-    its support candidates, over the chains of the configuration poses. Only the
-    ``pending`` lanes with a finite goal are solved, ``slots`` at a time, as a
-    queue of one buffer (each lane runs the iterations of :func:`solve_limb_chains`,
-    with early exit and no restarts); the others return the chain's start joints with an
-    infinite error. ``rows (N,)`` int, ``goal (N, 3)`` in the root-link frame,
-    ``pending (N,)`` bool. Returns limb joints ``(N, L)``, the error ``(N,)`` and
-    the converged flag ``(N,)``.
-    """
-    dt = chains.q.dtype
-    goal = jnp.asarray(goal, dt)
-    pending = pending & jnp.all(jnp.isfinite(goal), axis=1)
-    tol = jnp.asarray(tol, dt)
-    opts = (tol, jnp.asarray(damping, dt) ** 2, jnp.asarray(max_step, dt), jnp.asarray(pace, dt))
-
-    def fetch(lanes):
-        return chains.rows(rows[lanes]).tables(), goal[lanes]
-
-    qc, err = _solve_queue(fetch, chains.q[rows], pending, opts, max_iters, 0, slots, slots)
-    return qc, err, pending & (err <= tol)
 
 
 def _solve_ik_impl(
