@@ -132,10 +132,16 @@ def kernel_data(
     )
 
 
-@jax.jit
-def _limb_chains_jit(arrays, q, ee):
+def _limb_chains_impl(arrays, q, ee):
     chains = limb_chains(arrays, q, ee)
     return chains, chains.contact()  # one jit: the contact points op by op took seconds
+
+
+# Once per pose model: XLA CPU's classic emitters compile it in about half the time (first plan
+# of a fresh process: 1.9 s against 2.8 s for tracing and compiling, bitwise the same tables).
+_limb_chains_jit = jax.jit(
+    _limb_chains_impl, compiler_options=CPU_OPTIONS if jax.default_backend() == "cpu" else None
+)
 
 
 def _pose_chains(arrays, q_poses: np.ndarray):
