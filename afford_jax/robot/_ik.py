@@ -271,7 +271,6 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
     the iterations of a solve on its own, so the answer does not depend on the
     schedule. Lanes that are not pending keep ``qc0`` with an infinite error.
     """
-    chain, lo, hi = tables
     b, n_l = qc0.shape
     dt = qc0.dtype
     tol = opts[0]
