@@ -20,7 +20,10 @@ def test_time_jitted_separates_compile_and_run():
 def test_bench_json_has_documented_keys(tmp_path):
     path = tmp_path / "bench.json"
     # Every registered suite in quick mode; the file must have the documented top-level keys.
-    assert main(["bench", "--quick", "--only", ",".join(list(bench.SUITES)[:1]), "--json", str(path)]) == 0
+    assert (
+        main(["bench", "--quick", "--only", ",".join(list(bench.SUITES)[:1]), "--json", str(path)])
+        == 0
+    )
     report = json.loads(path.read_text())
     assert set(report) == {"machine", "versions", "results"}
     assert report["versions"]["jax"] == jax.__version__

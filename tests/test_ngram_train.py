@@ -181,4 +181,6 @@ def test_vocabulary_beyond_the_corpus(corpus, variant):
     seen = {w for s in corpus for w in s} | {EOS}
     n, t = sum(len(s) for s in corpus) + len(corpus), len(seen)
     # Witten-Bell unigram: an unseen word gets T / |W| of the escape mass T / (N + T).
-    assert 10.0 ** model.logprob([], "unseen_a") == pytest.approx(t / len(words) / (n + t), rel=1e-9)
+    assert 10.0 ** model.logprob([], "unseen_a") == pytest.approx(
+        t / len(words) / (n + t), rel=1e-9
+    )

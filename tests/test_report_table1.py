@@ -7,7 +7,9 @@ from afford_jax.report import PAPER_TABLE1
 
 
 def test_table1_writes_markdown_and_csv(tmp_path):
-    code = main(["table1", "--scenarios", "scenario_1b", "--distances", "2", "--out", str(tmp_path)])
+    code = main(
+        ["table1", "--scenarios", "scenario_1b", "--distances", "2", "--out", str(tmp_path)]
+    )
     assert code == 0
     rows = list(csv.DictReader((tmp_path / "table1.csv").open()))
     assert len(rows) == 1

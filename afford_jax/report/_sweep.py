@@ -199,8 +199,7 @@ def _threaded_results(todo: list, seed: int, base: dict, workers: int):
         scenario_environment(name, seed, lam, cell_size)
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
     futures = {
-        pool.submit(plan_cell, name, d, values, seed, base): i
-        for i, (name, _, d, values) in todo
+        pool.submit(plan_cell, name, d, values, seed, base): i for i, (name, _, d, values) in todo
     }
 
     def results():

@@ -458,7 +458,9 @@ def surface_noise(points, *, voxel: float = 0.03, knn: int = 16) -> float:
         raise ValueError(f"voxel must be a positive number, got {voxel}")
     pts, _, _ = _voxel_means(pts_in, voxel)
     if pts.shape[0] < 3:
-        raise ValueError(f"only {pts.shape[0]} voxels of {voxel} m are occupied; at least 3 are needed")
+        raise ValueError(
+            f"only {pts.shape[0]} voxels of {voxel} m are occupied; at least 3 are needed"
+        )
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=3.0 * voxel, max_nn=knn))
     return _normal_spread(_tree(pts), np.asarray(pcd.normals), voxel, knn)
