@@ -25,7 +25,7 @@ from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.robot import EE_NAMES, limb_chains
-from afford_jax.robot._jit import CPU_OPTIONS
+from afford_jax.robot._jit import CPU_OPTIONS, KernelJit
 
 _SCORE_DECIMALS = 5
 
@@ -139,9 +139,7 @@ def _limb_chains_impl(arrays, q, ee):
 
 # Once per pose model: XLA CPU's classic emitters compile it in about half the time (first plan
 # of a fresh process: 1.9 s against 2.8 s for tracing and compiling, bitwise the same tables).
-_limb_chains_jit = jax.jit(
-    _limb_chains_impl, compiler_options=CPU_OPTIONS if jax.default_backend() == "cpu" else None
-)
+_limb_chains_jit = KernelJit(_limb_chains_impl)
 
 
 def _pose_chains(arrays, q_poses: np.ndarray):

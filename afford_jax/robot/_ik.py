@@ -279,24 +279,20 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
     n_pend = jnp.sum(pending.astype(jnp.int32))
     fracs = jnp.asarray(np.stack([_restart_fractions(r, n_l) for r in range(max(restarts, 1))]))
 
-    def gather(lanes):
-        t_chain, t_lo, t_hi = _take(tables, lanes)
-        return {"tab": (t_chain, t_lo, t_hi), "goal": goal[lanes], "q0": qc0[lanes]}
-
     def empty(c):
         zero = jnp.zeros(c, jnp.int32)
-        st = gather(zero)
         return {
-            **st,
+            "tab": _take(tables, zero),
+            "goal": goal[zero],
             "pid": jnp.full(c, b, jnp.int32),
             "active": jnp.zeros(c, bool),
-            "qc": st["q0"],
+            "qc": qc0[zero],
             "done": jnp.ones(c, bool),
             "prev": jnp.full(c, inf),
             "fin": jnp.full(c, inf),
             "it": zero,
             "att": zero,
-            "best_q": st["q0"],
+            "best_q": qc0[zero],
             "best_err": jnp.full(c, inf),
         }
 
@@ -305,19 +301,18 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
         src = nxt + jnp.cumsum(free.astype(jnp.int32)) - 1
         take = free & (src < n_pend)
         lane = order[jnp.clip(src, 0, b - 1)]
-        new = gather(lane)
-        chain_n, lo_n, hi_n = new["tab"]
+        chain_n, lo_n, hi_n = _take(tables, lane)
         chain_o, lo_o, hi_o = st["tab"]
+        q_n = qc0[lane]
         st = dict(st)
         st["tab"] = (
             tuple(_select(take, a, o, axis=1) for a, o in zip(chain_n, chain_o, strict=True)),
             _select(take, lo_n, lo_o),
             _select(take, hi_n, hi_o),
         )
-        for k in ("goal", "q0"):
-            st[k] = _select(take, new[k], st[k])
-        st["qc"] = _select(take, new["q0"], st["qc"])
-        st["best_q"] = _select(take, new["q0"], st["best_q"])
+        st["goal"] = _select(take, goal[lane], st["goal"])
+        st["qc"] = _select(take, q_n, st["qc"])
+        st["best_q"] = _select(take, q_n, st["best_q"])
         st["pid"] = jnp.where(take, lane, st["pid"])
         st["active"] = st["active"] | take
         st["done"] = st["done"] & ~take
@@ -385,9 +380,8 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
     def shrink(st, c: int):
         """The active slots (at most ``c``) moved into a buffer of ``c`` slots."""
         keep = jnp.nonzero(st["active"], size=c, fill_value=0)[0]
-        t_chain, t_lo, t_hi = st["tab"]
         moved = {k: v[keep] for k, v in st.items() if k != "tab"}
-        moved["tab"] = (tuple(a[:, keep] for a in t_chain), t_lo[keep], t_hi[keep])
+        moved["tab"] = _take(st["tab"], keep)
         # Padding rows repeat slot 0 and must stay inactive.
         real = jnp.arange(c) < jnp.sum(st["active"].astype(jnp.int32))
         moved["active"] = moved["active"] & real
