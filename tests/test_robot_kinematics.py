@@ -31,6 +31,29 @@ def test_fk_matches_pytorch_kinematics(robot, pk_chain):
         np.testing.assert_allclose(ours[:, i, :3, 3], want[:, :3, 3], atol=1e-5)
 
 
+def test_float32_sincos_matches_libm_and_differentiates_as_sin_and_cos():
+    import jax
+    import jax.numpy as jnp
+
+    from afford_jax.robot._transforms import sincos
+
+    x = np.concatenate([np.linspace(-40.0, 40.0, 400_001), [0.0, -0.0, np.pi / 4, -np.pi]])
+    s, c = (np.asarray(v, np.float64) for v in jax.jit(sincos)(jnp.asarray(x, jnp.float32)))
+    x32 = x.astype(np.float32).astype(np.float64)  # the float32 argument the kernel sees
+    # 2 ulp of 1.0 in float32; libm's own float32 sin is within 0.5 ulp.
+    np.testing.assert_allclose(s, np.sin(x32), atol=2.4e-7, rtol=0)
+    np.testing.assert_allclose(c, np.cos(x32), atol=2.4e-7, rtol=0)
+    bad = jax.jit(sincos)(jnp.array([np.nan, np.inf, -np.inf], jnp.float32))
+    assert np.isnan(np.asarray(bad)).all()
+    g = jax.vmap(jax.grad(lambda t: sincos(t)[0] + 2.0 * sincos(t)[1]))(
+        jnp.asarray(x[:50:7], jnp.float32)
+    )
+    np.testing.assert_allclose(g, np.cos(x32[:50:7]) - 2.0 * np.sin(x32[:50:7]), atol=1e-6)
+    s64, c64 = sincos(jnp.asarray(x[:1000]))  # other dtypes: jnp.sin / jnp.cos
+    if s64.dtype == jnp.float64:
+        np.testing.assert_allclose(s64, np.sin(x[:1000]), atol=1e-15)
+
+
 def test_ik_reaches_fk_targets(robot):
     n = 64
     rng = np.random.default_rng(1)

@@ -12,14 +12,16 @@ cache (a transpose of a batch-last ``(.., B)`` array, batch-first out, costs
 several times more). Each link's world transform is a 3x4 matrix
 ``(n, bo, 3, 4, bi)``.
 
-Fusion. Links are composed a depth level at a time, each level from the
-previous one, with the level's sines and cosines computed inside it: XLA does
-not duplicate a fusion that holds transcendental ops into consumers that
-read its elements several times, so every level stays one materialised
-fusion (with cheap levels XLA inlines each level into the next and the work
-grows exponentially with depth). The kernels are compiled with XLA CPU's
-classic loop emitters (``xla_cpu_use_fusion_emitters=False``): for these
-small broadcast patterns the newer fusion emitters produce code 2-4x slower.
+Fusion. The per-link inputs (joint terms, joint values, their sines and
+cosines from :func:`sincos`) are gathered once, in level order; links are then
+composed a depth level at a time, each level from the previous one and from
+static slices of those inputs, so that every level is one fusion and the
+kernel has about two dozen (ARMAR-4: 14 levels, 24 fusions; gathering per level
+made 89). The output stage (concatenating the levels, the transpose to the
+public layout) is bound by memory bandwidth: about half of the kernel's time at
+batch 1024. The kernels are compiled with XLA CPU's classic loop emitters
+(``xla_cpu_use_fusion_emitters=False``): for these small broadcast patterns
+the newer fusion emitters produce code 2-4x slower.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ import numpy as np
 
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._jit import KernelJit
-from afford_jax.robot._transforms import quat_to_matrix
+from afford_jax.robot._transforms import quat_to_matrix, sincos
 
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
 
@@ -106,26 +108,33 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
     outs = [jnp.transpose(w, (2, 0, 1, 3))[None]]  # (1, bo, 3, 4, bi)
     where = {0: (0, 0)}
     e3 = jnp.array([0.0, 0.0, 0.0, 1.0], dt)[None, None, None, :, None]
+    levels = []
     for level in arrays.levels:
         links = [li for li in level if keep is None or li in keep]
-        if not links:
+        if not links:  # keep is closed under parents: no deeper level keeps a link
             break
-        idx = np.asarray(links)
+        levels.append(links)
+    # Every per-link input gathered once, in level order; a level reads a static slice.
+    order = np.asarray([li for lv in levels for li in lv], np.int64)
+    t_all = terms[:, order]  # (4, n, 3, 4)
+    val = (
+        arrays.qmul[order][:, None, None] * qb[arrays.qidx[order]]
+        + arrays.qoff[order][:, None, None]
+    )
+    jt = arrays.jtype[order][:, None, None]
+    sin, cos = sincos(jnp.where(jt == 1, val, 0.0))
+    coeff = jnp.stack([sin, 1.0 - cos, jnp.where(jt == 2, val, 0.0)])  # (3, n, bo, bi)
+    start = 0
+    for links in levels:
+        sl = slice(start, start + len(links))
+        start += len(links)
         pslot = np.array([where[parent[li]][1] for li in links])
         prev = outs[-1]
         same = len(pslot) == prev.shape[0] and np.array_equal(pslot, np.arange(len(pslot)))
         p = prev if same else prev[pslot]  # (n, bo, 3, 4, bi)
-        val = (
-            arrays.qmul[idx][:, None, None] * qb[arrays.qidx[idx]] + arrays.qoff[idx][:, None, None]
-        )
-        jt = arrays.jtype[idx][:, None, None]
-        angle = jnp.where(jt == 1, val, 0.0)
-        shift = jnp.where(jt == 2, val, 0.0)
-        # sin/cos here, inside the level: keeps the level one fusion (module docstring).
-        coeff = [jnp.sin(angle), 1.0 - jnp.cos(angle), shift]  # (n, bo, bi) each
-        local = terms[0, idx][:, None, :, :, None] + sum(
-            c[:, :, None, None, :] * terms[j + 1, idx][:, None, :, :, None]
-            for j, c in enumerate(coeff)
+        tl, cl = t_all[:, sl], coeff[:, sl]
+        local = tl[0][:, None, :, :, None] + sum(
+            cl[j][:, :, None, None, :] * tl[j + 1][:, None, :, :, None] for j in range(3)
         )  # (n, bo, 3, 4, bi)
         m = sum(p[:, :, :, k : k + 1] * local[:, :, k : k + 1] for k in range(3))
         outs.append(m + p[:, :, :, 3:4] * e3)

@@ -9,6 +9,7 @@ vectorises over an axis of length 3 and runs tens of times slower).
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -33,6 +34,46 @@ def mtv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
 def compose(ra, ta, rb, tb):
     """(R, t) of the transform a ∘ b."""
     return mm(ra, rb), ta + mv(ra, tb)
+
+
+# Cody-Waite split of pi/2 (each part exact in float32) and Cephes' minimax polynomials of sin
+# and cos on [-pi/4, pi/4] (single precision).
+_PIO2_PARTS = (1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8)
+_SIN_COEF = (-1.6666654611e-1, 8.3321608736e-3, -1.9515295891e-4)
+_COS_COEF = (4.166664568298827e-2, -1.388731625493765e-3, 2.443315711809948e-5)
+
+
+@jax.custom_jvp
+def sincos(x: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+    """``(sin x, cos x)``; in float32 from polynomials that XLA CPU vectorises.
+
+    XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
+    4 ns an element; the polynomials run about ten times faster, within 1.5 ulp of
+    libm for |x| < 1e3 (joint angles are far inside that). Other dtypes use
+    ``jnp.sin`` and ``jnp.cos``. NaN or infinite ``x`` gives NaN, as libm does.
+    """
+    if x.dtype != jnp.float32:
+        return jnp.sin(x), jnp.cos(x)
+    f = np.float32
+    k = jnp.round(x * f(2 / np.pi))
+    r = x
+    for part in _PIO2_PARTS:
+        r = r - k * f(part)
+    z = r * r
+    s = r + r * z * (f(_SIN_COEF[0]) + z * (f(_SIN_COEF[1]) + z * f(_SIN_COEF[2])))
+    c = 1.0 - 0.5 * z + z * z * (f(_COS_COEF[0]) + z * (f(_COS_COEF[1]) + z * f(_COS_COEF[2])))
+    n = jnp.where(jnp.isfinite(k), k, 0.0).astype(jnp.int32) & 3  # quadrant
+    odd = (n & 1) == 1
+    sin = jnp.where(odd, c, s)
+    cos = jnp.where(odd, s, c)
+    return jnp.where(n >= 2, -sin, sin), jnp.where((n == 1) | (n == 2), -cos, cos)
+
+
+@sincos.defjvp
+def _sincos_jvp(primals, tangents):
+    (x,), (dx,) = primals, tangents
+    s, c = sincos(x)
+    return (s, c), (c * dx, -s * dx)
 
 
 def cross(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
