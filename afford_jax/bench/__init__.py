@@ -73,6 +73,33 @@ def time_host(
     return float(np.median(times)), out
 
 
+def time_interleaved(
+    fns: dict[str, Callable[[], Any]], rounds: int = 7, min_time: float = 0.35
+) -> dict[str, tuple[float, Any]]:
+    """Median seconds of one call of each zero-argument callable, timed in alternating rounds.
+
+    Every round times each callable in turn for ``min_time / rounds`` seconds (at
+    least one call), so a slow drift of the machine (clock, other load, a thread
+    pool still spinning after the previous callable) falls on all of them alike.
+    A callable must block until its result is ready. Returns ``{name: (median_s,
+    last output)}``.
+    """
+    import numpy as np
+
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    outs: dict[str, Any] = {}
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            while True:
+                t = time.perf_counter()
+                outs[name] = fn()
+                times[name].append(time.perf_counter() - t)
+                if time.perf_counter() - start >= min_time / rounds:
+                    break
+    return {k: (float(np.median(v)), outs[k]) for k, v in times.items()}
+
+
 def machine_info() -> dict[str, Any]:
     info = {
         "platform": platform.platform(),

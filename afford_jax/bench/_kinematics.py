@@ -2,7 +2,12 @@
 
 FK (``benchmark="fk"``): world transforms of every link of ARMAR-4 for random
 configurations within the limits; ours is ``fk_links``, the baseline
-``Chain.forward_kinematics`` (all frames), both float32 on the CPU.
+``Chain.forward_kinematics`` (all frames), both float32 on the CPU. The
+baseline's torch thread count comes from a short probe (the faster of 1 and
+all threads); then the two are timed in alternating rounds
+(:func:`~afford_jax.bench.time_interleaved`): timed one after the other, the
+second ran up to 1.6x slower while the first one's threads still held the
+cores.
 
 IK (``benchmark="ik"``): position-only limb IK for one arm (LH) and one leg
 (LF). Targets are FK of random limb configurations within the limits (the rest
@@ -37,7 +42,7 @@ import time
 
 import numpy as np
 
-from afford_jax.bench import time_host, time_jitted
+from afford_jax.bench import time_host, time_interleaved, time_jitted
 
 _TOL = 1e-3
 _ITERS = 64
@@ -50,7 +55,7 @@ _LIMBS = ("LH", "LF")
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
 
-def _best_host(fn, repeats: int):
+def _best_host(fn, repeats: int, min_time: float = 0.2):
     """Baseline timing: one untimed warm-up call, then the faster of 1 and all torch threads.
 
     Eager torch pays per-op overhead that extra threads only add to at small
@@ -62,7 +67,7 @@ def _best_host(fn, repeats: int):
     best = None
     for threads in sorted({1, os.cpu_count() or 1}):
         torch.set_num_threads(threads)
-        s, out = time_host(fn, repeats=repeats, min_time=0.0 if repeats == 1 else 0.2)
+        s, out = time_host(fn, repeats=repeats, min_time=0.0 if repeats == 1 else min_time)
         if best is None or s < best[0]:
             best = (s, out, threads)
     torch.set_num_threads(os.cpu_count() or 1)
@@ -96,6 +101,7 @@ def _urdf_root(robot, chain64):
 
 
 def _fk_records(robot, chain32, root7, batches) -> list[dict]:
+    import jax
     import jax.numpy as jnp
     import torch
 
@@ -107,12 +113,24 @@ def _fk_records(robot, chain32, root7, batches) -> list[dict]:
     for b in batches:
         q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
         root = np.tile(root7, (b, 1)).astype(np.float32)
-        compile_s, run_s, ours = time_jitted(
-            _fk_links.top, robot.arrays, jnp.asarray(q), jnp.asarray(root)
-        )
+        args = (robot.arrays, jnp.asarray(q), jnp.asarray(root))
+        t0 = time.perf_counter()
+        compiled = _fk_links.top.lower(*args).compile()
+        compile_s = time.perf_counter() - t0
+        jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
         th = torch.as_tensor(q[:, order])
         with torch.no_grad():
-            pk_s, ref, threads = _best_host(lambda th=th: chain32.forward_kinematics(th), 3)
+            # The baseline's thread count from a short probe, then both timed in alternating rounds.
+            _, _, threads = _best_host(lambda th=th: chain32.forward_kinematics(th), 3, 0.05)
+            torch.set_num_threads(threads)
+            timed = time_interleaved(
+                {
+                    "ours": lambda c=compiled, a=args: jax.block_until_ready(c(*a)),
+                    "pk": lambda th=th: chain32.forward_kinematics(th),
+                }
+            )
+            torch.set_num_threads(os.cpu_count() or 1)
+        (run_s, ours), (pk_s, ref) = timed["ours"], timed["pk"]
         names = list(robot.link_names)
         want = np.stack([ref[n].get_matrix().numpy()[:, :3, 3] for n in names], 1)
         err = float(np.abs(np.asarray(ours)[:, :, :3, 3] - want).max())
