@@ -17,6 +17,27 @@ def test_time_jitted_separates_compile_and_run():
     assert out.shape == (64, 64)
 
 
+def test_time_interleaved_alternates_and_reports_each_median():
+    import time
+
+    calls = []
+
+    def fast():
+        calls.append("fast")
+        return 1
+
+    def slow():
+        calls.append("slow")
+        time.sleep(0.004)
+        return 2
+
+    out = bench.time_interleaved({"fast": fast, "slow": slow}, rounds=3, min_time=0.0)
+    # One call each per round when min_time is 0, in alternation.
+    assert calls == ["fast", "slow"] * 3
+    assert out["fast"][1] == 1 and out["slow"][1] == 2
+    assert out["slow"][0] >= 0.004 > out["fast"][0]
+
+
 def test_bench_json_has_documented_keys(tmp_path):
     path = tmp_path / "bench.json"
     # Every registered suite in quick mode; the file must have the documented top-level keys.
