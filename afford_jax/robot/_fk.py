@@ -6,11 +6,13 @@ the profile's root link.
 
 Layout. The kernels work on a blocked batch: ``B = bo * bi`` with ``bi`` a
 short SIMD-width block (8) kept minor-most, so that every product is
-element-wise work over the batch, while the final transpose to the public
-``(B, n_links, 4, 4)`` layout only moves ``bi``-wide blocks that stay in
-cache (a transpose of a batch-last ``(.., B)`` array, batch-first out, costs
-several times more). Each link's world transform is a 3x4 matrix
-``(n, bo, 3, 4, bi)``.
+element-wise work over the batch. Each link's world transform is a 3x4
+matrix, and the block index leads: ``(bo, n, 3, 4, bi)``. Then a block's
+links are one contiguous run (26 KB for ARMAR-4's 69 links), the transpose to the public
+``(B, n_links, 4, 4)`` layout moves data within a block only, and XLA splits
+every fusion evenly over the cores along ``bo`` (with the links first, the
+transpose read across the whole array and the small levels split unevenly:
+the kernel ran about 20 % slower at batch 1024).
 
 Fusion. The per-link inputs (joint terms, joint values, their sines and
 cosines from :func:`sincos`) are gathered once, in level order; links are then
@@ -18,8 +20,8 @@ composed a depth level at a time, each level from the previous one and from
 static slices of those inputs, so that every level is one fusion and the
 kernel has about two dozen (ARMAR-4: 14 levels, 24 fusions; gathering per level
 made 89). The output stage (concatenating the levels, the transpose to the
-public layout) is bound by memory bandwidth: about half of the kernel's time at
-batch 1024. The kernels are compiled with XLA CPU's classic loop emitters
+public layout) is bound by memory bandwidth: about 40 % of the kernel's time
+at batch 1024. The kernels are compiled with XLA CPU's classic loop emitters
 (``xla_cpu_use_fusion_emitters=False``): for these small broadcast patterns
 the newer fusion emitters produce code 2-4x slower.
 """
@@ -84,7 +86,7 @@ def _block(b: int) -> tuple[int, int, int]:
 
 
 def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None):
-    """World 3x4 transforms, one ``(n, bo, 3, 4, bi)`` array per depth level (base first).
+    """World 3x4 transforms, one ``(bo, n, 3, 4, bi)`` array per depth level (base first).
 
     ``q (bp, n_q)`` and ``root (bp, 7)`` with ``bp`` a multiple of the block;
     ``keep`` (a set of links closed under parents) limits the work to those
@@ -105,7 +107,7 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
     # (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).
     w = sum(rr[:, m, None] * cb[m][None, :, None, None] for m in range(3))
     w = w + jnp.concatenate([jnp.zeros((3, 3, bo, bi), dt), rb[:3, None]], 1)
-    outs = [jnp.transpose(w, (2, 0, 1, 3))[None]]  # (1, bo, 3, 4, bi)
+    outs = [jnp.transpose(w, (2, 0, 1, 3))[:, None]]  # (bo, 1, 3, 4, bi)
     where = {0: (0, 0)}
     e3 = jnp.array([0.0, 0.0, 0.0, 1.0], dt)[None, None, None, :, None]
     levels = []
@@ -121,21 +123,22 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
         arrays.qmul[order][:, None, None] * qb[arrays.qidx[order]]
         + arrays.qoff[order][:, None, None]
     )
-    jt = arrays.jtype[order][:, None, None]
+    val = jnp.transpose(val, (1, 0, 2))  # (bo, n, bi)
+    jt = arrays.jtype[order][None, :, None]
     sin, cos = sincos(jnp.where(jt == 1, val, 0.0))
-    coeff = jnp.stack([sin, 1.0 - cos, jnp.where(jt == 2, val, 0.0)])  # (3, n, bo, bi)
+    coeff = jnp.stack([sin, 1.0 - cos, jnp.where(jt == 2, val, 0.0)])  # (3, bo, n, bi)
     start = 0
     for links in levels:
         sl = slice(start, start + len(links))
         start += len(links)
         pslot = np.array([where[parent[li]][1] for li in links])
         prev = outs[-1]
-        same = len(pslot) == prev.shape[0] and np.array_equal(pslot, np.arange(len(pslot)))
-        p = prev if same else prev[pslot]  # (n, bo, 3, 4, bi)
-        tl, cl = t_all[:, sl], coeff[:, sl]
-        local = tl[0][:, None, :, :, None] + sum(
-            cl[j][:, :, None, None, :] * tl[j + 1][:, None, :, :, None] for j in range(3)
-        )  # (n, bo, 3, 4, bi)
+        same = len(pslot) == prev.shape[1] and np.array_equal(pslot, np.arange(len(pslot)))
+        p = prev if same else prev[:, pslot]  # (bo, n, 3, 4, bi)
+        tl, cl = t_all[:, sl], coeff[:, :, sl]
+        local = tl[0][None, :, :, :, None] + sum(
+            cl[j][:, :, None, None, :] * tl[j + 1][None, :, :, :, None] for j in range(3)
+        )  # (bo, n, 3, 4, bi)
         m = sum(p[:, :, :, k : k + 1] * local[:, :, k : k + 1] for k in range(3))
         outs.append(m + p[:, :, :, 3:4] * e3)
         d = len(outs) - 1
@@ -160,10 +163,10 @@ def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jn
     bi, bo, bp = _block(b)
     outs, where = _levels_fk(arrays, q, root)
     order = [li for _, li in sorted((v, li) for li, v in where.items())]  # level order
-    y = jnp.concatenate(outs, 0)[np.argsort(order)]  # (n_links, bo, 3, 4, bi), link order
+    y = jnp.concatenate(outs, 1)[:, np.argsort(order)]  # (bo, n_links, 3, 4, bi), link order
     bottom = jnp.array([0.0, 0.0, 0.0, 1.0], q.dtype)[None, None, None, :, None]
-    y = jnp.concatenate([y, jnp.broadcast_to(bottom, (n, bo, 1, 4, bi))], 2)
-    out = jnp.transpose(y, (1, 4, 0, 2, 3)).reshape(bp, n, 4, 4)
+    y = jnp.concatenate([y, jnp.broadcast_to(bottom, (bo, n, 1, 4, bi))], 2)
+    out = jnp.transpose(y, (0, 4, 1, 2, 3)).reshape(bp, n, 4, 4)
     return out[:b]
 
 
@@ -193,7 +196,7 @@ def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray)
     pts = []
     for e, li in enumerate(ends):
         d, s = where[li]
-        m = outs[d][s]  # (bo, 3, 4, bi)
+        m = outs[d][:, s]  # (bo, 3, 4, bi)
         pts.append(m[:, :, 3] + sum(m[:, :, k] * off[e, k] for k in range(3)))  # (bo, 3, bi)
     p = jnp.stack(pts, 1)  # (bo, 4, 3, bi)
     return jnp.transpose(p, (0, 3, 1, 2)).reshape(bp, len(ends), 3)[:b]
