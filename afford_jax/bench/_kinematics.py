@@ -28,9 +28,11 @@ and ``rot_tolerance=1e9`` (so convergence is the position test only), and
 no-improvement early stopping is off (its criterion includes the rotation
 error). ``success`` and the error percentiles are measured the same way for
 both: the float64 pytorch-kinematics FK of the returned limb joints against
-the target. The baseline is timed after an untimed warm-up call, with the
-faster of 1 and all torch threads (``torch_threads``); a batch above
-``_PK_IK_MAX`` would run it on a subset, which the record names (``subset``).
+the target. The baseline's thread count (``torch_threads``) is the faster of 1
+and all torch threads in a probe after an untimed warm-up call; then ours (both
+paces) and the baseline are timed in 3 alternating rounds (medians). A batch
+above ``_PK_IK_MAX`` would run the baseline on a subset, which the record names
+(``subset``).
 
 Our ``compile_s`` is ``lower().compile()``; the baseline's is 0 (eager torch).
 """
@@ -42,7 +44,7 @@ import time
 
 import numpy as np
 
-from afford_jax.bench import time_host, time_interleaved, time_jitted
+from afford_jax.bench import time_host, time_interleaved
 
 _TOL = 1e-3
 _ITERS = 64
@@ -52,6 +54,7 @@ _RESTARTS = 3  # ours: unconverged lanes restart up to 3 times (the baseline kee
 # at their pace stop early, which costs some success; both records give it).
 _PACES = (0.0, 8.0)
 _LIMBS = ("LH", "LF")
+_IK_ROUNDS = 3  # alternating rounds of ours and the baseline (a baseline call at 16384 takes ~3 s)
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
 
@@ -228,11 +231,14 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 jnp.asarray(DAMPING, f32),  # robot.ik's defaults
                 jnp.asarray(MAX_STEP, f32),
             )
-            ours_all = []
+            compiled, ours_all = {}, []
             for pace in _PACES:
-                compile_s, run_s, res = time_jitted(
-                    kernel, *args, jnp.asarray(pace, f32), repeats=3, min_time=0.5
-                )
+                p_args = (*args, jnp.asarray(pace, f32))
+                t0 = time.perf_counter()
+                c = kernel.lower(*p_args).compile()
+                compile_s = time.perf_counter() - t0
+                res = jax.block_until_ready(c(*p_args))  # first run (allocations) not timed
+                compiled[pace] = lambda c=c, a=p_args: jax.block_until_ready(c(*a))
                 err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
                 ours_all.append(
                     {
@@ -240,10 +246,8 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                         "impl": "afford_jax",
                         "batch": b,
                         "limb": name,
-                        "per_s": b / run_s,
                         "success": float(np.mean(err <= _TOL)),
                         "compile_s": compile_s,
-                        "run_s": run_s,
                         "err_p50_mm": float(np.percentile(err, 50) * 1e3),
                         "err_p99_mm": float(np.percentile(err, 99) * 1e3),
                         "restarts": _RESTARTS,
@@ -275,7 +279,20 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 )
                 return ik.solve(poses)
 
-            pk_s, sol, threads = _best_host(solve, 1 if n >= 64 else 3)
+            # The baseline's thread count from a probe, then ours (both paces) and the baseline
+            # timed in alternating rounds.
+            _, sol, threads = _best_host(solve, 1 if n >= 64 else 3)
+            torch.set_num_threads(threads)
+            timed = time_interleaved(
+                {**{pace: compiled[pace] for pace in _PACES}, "pk": solve},
+                rounds=_IK_ROUNDS,
+                min_time=_IK_ROUNDS * 0.2,
+            )
+            torch.set_num_threads(os.cpu_count() or 1)
+            pk_s = timed["pk"][0]
+            for ours in ours_all:
+                ours["run_s"] = timed[ours["pace"]][0]
+                ours["per_s"] = b / ours["run_s"]
             q_pk = sol.solutions[:, 0].numpy().astype(np.float64)
             err_pk = _errors(serial64, q_pk, target_base[:n])
             base = {
