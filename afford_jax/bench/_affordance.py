@@ -6,7 +6,8 @@ in plain numpy (``numpy``); ``per_s`` in samples (poses) per second. One extra
 record per implementation samples scenario_2 at a finer spacing to about 1M
 poses. ``radius``: 10k queries over 1M points (uniform in a 20 x 20 x 1 m box,
 radius 0.2 m, M = 16), the grid index (``afford_jax``) against scipy's
-``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand);
+``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand), the
+two timed in 5 alternating rounds (medians);
 ``per_s`` in queries per second, ``success`` = same neighbour counts and, for
 every query, the same M nearest (``order``: by distance, then point index) as
 the cKDTree list (``neighbour_agreement``: the fraction of queries that agree).
@@ -14,11 +15,13 @@ the cKDTree list (``neighbour_agreement``: the fraction of queries that agree).
 
 from __future__ import annotations
 
+import time
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from afford_jax.bench import time_host, time_jitted
+from afford_jax.bench import time_host, time_interleaved, time_jitted
 
 
 def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> list[dict]:
@@ -99,9 +102,21 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     # the XLA options of radius_query_jit's top-level call
     fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m),
                  compiler_options=CPU_OPTIONS)  # fmt: skip
-    compile_s, run_s, res = time_jitted(fn, index, jnp.asarray(q), jnp.float32(radius), repeats=3)
+    args = (index, jnp.asarray(q), jnp.float32(radius))
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+    jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
     tree = cKDTree(pts)
-    sc_s, lists = time_host(lambda: tree.query_ball_point(q, radius), repeats=3, min_time=0.0)
+    timed = time_interleaved(
+        {
+            "ours": lambda: jax.block_until_ready(compiled(*args)),
+            "scipy": lambda: tree.query_ball_point(q, radius),
+        },
+        rounds=5,
+        min_time=0.0,
+    )
+    (run_s, res), (sc_s, lists) = timed["ours"], timed["scipy"]
     ref = np.array([len(x) for x in lists])
     same = bool(np.all(np.abs(np.asarray(res.count) - ref) <= 0))
     # the M kept past the capacity: the M nearest of each cKDTree list, by (distance, index)
