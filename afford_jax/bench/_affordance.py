@@ -6,8 +6,9 @@ in plain numpy (``numpy``); ``per_s`` in samples (poses) per second. One extra
 record per implementation samples scenario_2 at a finer spacing to about 1M
 poses. ``radius``: 10k queries over 1M points (uniform in a 20 x 20 x 1 m box,
 radius 0.2 m, M = 16), the grid index (``afford_jax``) against scipy's
-``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand), the
-two timed in 5 alternating rounds (medians);
+``cKDTree.query_ball_point`` (``scipy_ckdtree``, tree built beforehand, with
+the faster of ``workers=1`` and all cores in a probe: ``workers``), the two
+timed in 5 alternating rounds (medians);
 ``per_s`` in queries per second, ``success`` = same neighbour counts and, for
 every query, the same M nearest (``order``: by distance, then point index) as
 the cKDTree list (``neighbour_agreement``: the fraction of queries that agree).
@@ -108,10 +109,18 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     compile_s = time.perf_counter() - t0
     jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
     tree = cKDTree(pts)
+    # The baseline gets the faster of one worker and all cores (ours runs on all cores), from a
+    # probe of one call each; then the two are timed in alternating rounds.
+    probe = {}
+    for w in (1, -1):
+        t0 = time.perf_counter()
+        tree.query_ball_point(q, radius, workers=w)
+        probe[w] = time.perf_counter() - t0
+    workers = min(probe, key=probe.get)
     timed = time_interleaved(
         {
             "ours": lambda: jax.block_until_ready(compiled(*args)),
-            "scipy": lambda: tree.query_ball_point(q, radius),
+            "scipy": lambda: tree.query_ball_point(q, radius, workers=workers),
         },
         rounds=5,
         min_time=0.0,
@@ -131,7 +140,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
          "speedup_vs_scipy": sc_s / run_s, "order": "nearest", "neighbour_agreement": float(agree),
          **extra},
         {"benchmark": "radius", "impl": "scipy_ckdtree", "batch": n_queries, "per_s": n_queries / sc_s,
-         "success": True, "compile_s": 0.0, "run_s": sc_s, **extra},
+         "success": True, "compile_s": 0.0, "run_s": sc_s, "workers": workers, **extra},
     ]  # fmt: skip
 
 
