@@ -37,7 +37,9 @@ def test_float32_sincos_matches_libm_and_differentiates_as_sin_and_cos():
 
     from afford_jax.robot._transforms import sincos
 
-    x = np.concatenate([np.linspace(-40.0, 40.0, 400_001), [0.0, -0.0, np.pi / 4, -np.pi]])
+    x = np.concatenate(
+        [np.linspace(-40.0, 40.0, 400_001), np.linspace(-1e3, 1e3, 20_001), [0.0, -0.0, -np.pi]]
+    )
     s, c = (np.asarray(v, np.float64) for v in jax.jit(sincos)(jnp.asarray(x, jnp.float32)))
     x32 = x.astype(np.float32).astype(np.float64)  # the float32 argument the kernel sees
     # 2 ulp of 1.0 in float32; libm's own float32 sin is within 0.5 ulp.
@@ -45,6 +47,10 @@ def test_float32_sincos_matches_libm_and_differentiates_as_sin_and_cos():
     np.testing.assert_allclose(c, np.cos(x32), atol=2.4e-7, rtol=0)
     bad = jax.jit(sincos)(jnp.array([np.nan, np.inf, -np.inf], jnp.float32))
     assert np.isnan(np.asarray(bad)).all()
+    # Past |x| = 8192 the phase is lost, but the pair stays on the unit circle.
+    huge = jnp.array([8191.0, 1e5, -3e7, 1e9, 3e38], jnp.float32)
+    hs, hc = (np.asarray(v, np.float64) for v in jax.jit(sincos)(huge))
+    np.testing.assert_allclose(hs**2 + hc**2, 1.0, atol=1e-6)
     g = jax.vmap(jax.grad(lambda t: sincos(t)[0] + 2.0 * sincos(t)[1]))(
         jnp.asarray(x[:50:7], jnp.float32)
     )

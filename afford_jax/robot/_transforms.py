@@ -41,6 +41,7 @@ def compose(ra, ta, rb, tb):
 _PIO2_PARTS = (1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8)
 _SIN_COEF = (-1.6666654611e-1, 8.3321608736e-3, -1.9515295891e-4)
 _COS_COEF = (4.166664568298827e-2, -1.388731625493765e-3, 2.443315711809948e-5)
+_REDUCE_MAX = 8192.0  # |x| up to which k * _PIO2_PARTS[0] is exact (k < 2^13)
 
 
 @jax.custom_jvp
@@ -49,12 +50,16 @@ def sincos(x: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
 
     XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
     4 ns an element; the polynomials run about ten times faster, within 1.5 ulp of
-    libm for |x| < 1e3 (joint angles are far inside that). Other dtypes use
-    ``jnp.sin`` and ``jnp.cos``. NaN or infinite ``x`` gives NaN, as libm does.
+    libm for |x| < 1e3 (joint angles are far inside that). The reduction is exact
+    up to |x| = 8192; beyond, ``x`` is clamped to +-8192, so the phase is lost but the
+    pair stays on the unit circle. Other dtypes use ``jnp.sin`` and ``jnp.cos``. NaN
+    or infinite ``x`` gives NaN, as libm does.
     """
     if x.dtype != jnp.float32:
         return jnp.sin(x), jnp.cos(x)
     f = np.float32
+    # x * 0 keeps NaN and turns +-inf into NaN.
+    x = jnp.where(jnp.abs(x) <= _REDUCE_MAX, x, x * 0.0 + jnp.copysign(f(_REDUCE_MAX), x))
     k = jnp.round(x * f(2 / np.pi))
     r = x
     for part in _PIO2_PARTS:
