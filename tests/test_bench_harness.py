@@ -1,5 +1,6 @@
 """The benchmark harness times compilation apart from execution and writes the documented JSON."""
 
+import itertools
 import json
 
 import jax
@@ -32,10 +33,16 @@ def test_time_interleaved_alternates_and_reports_each_median():
         return 2
 
     out = bench.time_interleaved({"fast": fast, "slow": slow}, rounds=3, min_time=0.0)
-    # One call each per round when min_time is 0, in alternation.
-    assert calls == ["fast", "slow"] * 3
+    # With min_time 0: per round, each one untimed call and one timed call, in alternation.
+    assert calls == ["fast", "fast", "slow", "slow"] * 3
     assert out["fast"][1] == 1 and out["slow"][1] == 2
     assert out["slow"][0] >= 0.004 > out["fast"][0]
+    calls.clear()
+    bench.time_interleaved({"fast": fast, "slow": slow}, rounds=2, min_time=0.06)
+    # A round's window is min_time / rounds = 30 ms: about 7 timed calls of slow (4 ms each).
+    runs = [(k, len(list(g))) for k, g in itertools.groupby(calls)]
+    assert [k for k, _ in runs] == ["fast", "slow"] * 2
+    assert all(n >= 5 for k, n in runs if k == "slow")
 
 
 def test_bench_json_has_documented_keys(tmp_path):
@@ -55,3 +62,24 @@ def test_bench_json_has_documented_keys(tmp_path):
 def test_unknown_suite_is_a_clear_error(capsys):
     assert main(["bench", "--only", "no_such_suite"]) == 2
     assert "no_such_suite" in capsys.readouterr().err
+
+
+def test_fk_and_radius_records_carry_both_sides_of_the_comparison(robot, pk_chain):
+    """The FK and radius suites' records at small sizes: the timed answers agree with the
+    baselines', and each ratio is the baseline's time over ours."""
+    import pytorch_kinematics as pk
+    import torch
+
+    from afford_jax.bench._affordance import _radius_records
+    from afford_jax.bench._kinematics import _fk_records, _urdf_root
+
+    chain32 = pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float32)
+    ours, base = _fk_records(robot, chain32, _urdf_root(robot, pk_chain), [5])
+    assert (ours["impl"], base["impl"]) == ("afford_jax", "pytorch_kinematics")
+    assert ours["max_diff_m"] < 1e-5
+    assert ours["speedup_vs_pk"] == base["run_s"] / ours["run_s"]
+    assert base["torch_threads"] >= 1
+    ours, base = _radius_records(20_000, 300)
+    assert ours["success"] and ours["neighbour_agreement"] == 1.0
+    assert ours["speedup_vs_scipy"] == base["run_s"] / ours["run_s"]
+    assert base["workers"] in (1, -1)

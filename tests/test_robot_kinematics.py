@@ -55,9 +55,11 @@ def test_float32_sincos_matches_libm_and_differentiates_as_sin_and_cos():
         jnp.asarray(x[:50:7], jnp.float32)
     )
     np.testing.assert_allclose(g, np.cos(x32[:50:7]) - 2.0 * np.sin(x32[:50:7]), atol=1e-6)
-    s64, c64 = sincos(jnp.asarray(x[:1000]))  # other dtypes: jnp.sin / jnp.cos
-    if s64.dtype == jnp.float64:
+    with jax.enable_x64(True):  # other dtypes: jnp.sin / jnp.cos
+        s64, c64 = sincos(jnp.asarray(x[:1000], jnp.float64))
+        assert s64.dtype == jnp.float64
         np.testing.assert_allclose(s64, np.sin(x[:1000]), atol=1e-15)
+        np.testing.assert_allclose(c64, np.cos(x[:1000]), atol=1e-15)
 
 
 def test_ik_reaches_fk_targets(robot):

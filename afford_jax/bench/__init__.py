@@ -78,11 +78,12 @@ def time_interleaved(
 ) -> dict[str, tuple[float, Any]]:
     """Median seconds of one call of each zero-argument callable, timed in alternating rounds.
 
-    Every round times each callable in turn for ``min_time / rounds`` seconds (at
-    least one call), so a slow drift of the machine (clock, other load, a thread
-    pool still spinning after the previous callable) falls on all of them alike.
-    A callable must block until its result is ready. Returns ``{name: (median_s,
-    last output)}``.
+    Every round runs each callable in turn: one untimed call first (it takes whatever
+    the previous callable left behind: a thread pool still spinning, evicted caches),
+    then timed calls for ``min_time / rounds`` seconds (at least one). So a slow drift
+    of the machine falls on all of them alike, and no callable's samples are all
+    first calls after a switch. A callable must block until its result is ready.
+    Returns ``{name: (median_s, last output)}``.
     """
     import numpy as np
 
@@ -90,6 +91,7 @@ def time_interleaved(
     outs: dict[str, Any] = {}
     for _ in range(rounds):
         for name, fn in fns.items():
+            fn()  # untimed: settles the switch from the previous callable
             start = time.perf_counter()
             while True:
                 t = time.perf_counter()

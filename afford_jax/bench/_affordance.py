@@ -110,13 +110,15 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
     tree = cKDTree(pts)
     # The baseline gets the faster of one worker and all cores (ours runs on all cores), from a
-    # probe of one call each; then the two are timed in alternating rounds.
-    probe = {}
-    for w in (1, -1):
-        t0 = time.perf_counter()
-        tree.query_ball_point(q, radius, workers=w)
-        probe[w] = time.perf_counter() - t0
-    workers = min(probe, key=probe.get)
+    # probe (after a warm-up, two calls each, alternating); then the two alternate in rounds.
+    tree.query_ball_point(q, radius)  # untimed warm-up
+    probe = {1: [], -1: []}
+    for _ in range(2):
+        for w in probe:
+            t0 = time.perf_counter()
+            tree.query_ball_point(q, radius, workers=w)
+            probe[w].append(time.perf_counter() - t0)
+    workers = min(probe, key=lambda w: min(probe[w]))
     timed = time_interleaved(
         {
             "ours": lambda: jax.block_until_ready(compiled(*args)),

@@ -246,8 +246,10 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                         "impl": "afford_jax",
                         "batch": b,
                         "limb": name,
+                        "per_s": None,  # from the alternating rounds below
                         "success": float(np.mean(err <= _TOL)),
                         "compile_s": compile_s,
+                        "run_s": None,
                         "err_p50_mm": float(np.percentile(err, 50) * 1e3),
                         "err_p99_mm": float(np.percentile(err, 99) * 1e3),
                         "restarts": _RESTARTS,

@@ -36,12 +36,14 @@ def compose(ra, ta, rb, tb):
     return mm(ra, rb), ta + mv(ra, tb)
 
 
-# Cody-Waite split of pi/2 (each part exact in float32) and Cephes' minimax polynomials of sin
-# and cos on [-pi/4, pi/4] (single precision).
+# Cody-Waite split of pi/2 (the first two parts exact in float32, with trailing zero bits) and
+# Cephes' minimax polynomials of sin and cos on [-pi/4, pi/4] (single precision).
 _PIO2_PARTS = (1.5703125, 4.837512969970703125e-4, 7.54978995489188216e-8)
 _SIN_COEF = (-1.6666654611e-1, 8.3321608736e-3, -1.9515295891e-4)
 _COS_COEF = (4.166664568298827e-2, -1.388731625493765e-3, 2.443315711809948e-5)
-_REDUCE_MAX = 8192.0  # |x| up to which k * _PIO2_PARTS[0] is exact (k < 2^13)
+# k * _PIO2_PARTS[0] and k * _PIO2_PARTS[1] are exact for k < 2^13 (|x| up to ~12868); the
+# clamp keeps a margin.
+_REDUCE_MAX = 8192.0
 
 
 @jax.custom_jvp
@@ -49,11 +51,12 @@ def sincos(x: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
     """``(sin x, cos x)``; in float32 from polynomials that XLA CPU vectorises.
 
     XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
-    4 ns an element; the polynomials run about ten times faster, within 1.5 ulp of
-    libm for |x| < 1e3 (joint angles are far inside that). The reduction is exact
-    up to |x| = 8192; beyond, ``x`` is clamped to +-8192, so the phase is lost but the
-    pair stays on the unit circle. Other dtypes use ``jnp.sin`` and ``jnp.cos``. NaN
-    or infinite ``x`` gives NaN, as libm does.
+    4 ns an element; the polynomials run about ten times faster and stay within
+    1e-7 (absolute; under one ulp of 1.0) of the exact values for |x| < 1e3 (joint
+    angles are far inside that). Beyond |x| = 8192, ``x`` is clamped to +-8192: the
+    phase is lost (and the derivative is that of the clamped argument's sin/cos), but
+    the pair stays on the unit circle. Other dtypes use ``jnp.sin`` and ``jnp.cos``.
+    NaN or infinite ``x`` gives NaN, as libm does.
     """
     if x.dtype != jnp.float32:
         return jnp.sin(x), jnp.cos(x)
