@@ -29,6 +29,25 @@ SUITES: dict[str, str] = {
 }
 
 
+def compile_warm(fn: Callable, *args: Any) -> tuple[Callable[[], Any], float, Any]:
+    """Compile ``fn`` (a ``jax.jit``-ed callable) for ``args`` and run it once, untimed.
+
+    Returns ``(call, compile_s, out)``: ``call()`` runs the executable on ``args`` and
+    blocks until its result is ready; ``compile_s`` is ``lower().compile()``; ``out``
+    is the first run's result (its allocations are not timed).
+    """
+    import jax
+
+    t0 = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t0
+
+    def call():
+        return jax.block_until_ready(compiled(*args))
+
+    return call, compile_s, call()
+
+
 def time_jitted(
     fn: Callable, *args: Any, repeats: int = 5, min_time: float = 0.2
 ) -> tuple[float, float, Any]:
@@ -37,18 +56,14 @@ def time_jitted(
     Returns ``(compile_s, run_s, out)`` where ``run_s`` is the median seconds of one
     call after compilation (at least ``repeats`` calls and ``min_time`` seconds).
     """
-    import jax
     import numpy as np
 
-    t0 = time.perf_counter()
-    compiled = fn.lower(*args).compile()
-    compile_s = time.perf_counter() - t0
-    out = jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
+    call, compile_s, out = compile_warm(fn, *args)
     times: list[float] = []
     start = time.perf_counter()
     while len(times) < repeats or time.perf_counter() - start < min_time:
         t = time.perf_counter()
-        out = jax.block_until_ready(compiled(*args))
+        out = call()
         times.append(time.perf_counter() - t)
         if len(times) > 10_000:
             break

@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from afford_jax.bench import time_host, time_interleaved, time_jitted
+from afford_jax.bench import compile_warm, time_host, time_interleaved, time_jitted
 
 
 def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> list[dict]:
@@ -103,11 +103,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     # the XLA options of radius_query_jit's top-level call
     fn = jax.jit(lambda index, q, r: radius_query(index, q, r, max_candidates=m),
                  compiler_options=CPU_OPTIONS)  # fmt: skip
-    args = (index, jnp.asarray(q), jnp.float32(radius))
-    t0 = time.perf_counter()
-    compiled = fn.lower(*args).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
+    call, compile_s, _ = compile_warm(fn, index, jnp.asarray(q), jnp.float32(radius))
     tree = cKDTree(pts)
     # The baseline gets the faster of one worker and all cores (ours runs on all cores), from a
     # probe (after a warm-up, two calls each, alternating); then the two alternate in rounds.
@@ -121,7 +117,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     workers = min(probe, key=lambda w: min(probe[w]))
     timed = time_interleaved(
         {
-            "ours": lambda: jax.block_until_ready(compiled(*args)),
+            "ours": call,
             "scipy": lambda: tree.query_ball_point(q, radius, workers=workers),
         },
         rounds=5,

@@ -44,7 +44,7 @@ import time
 
 import numpy as np
 
-from afford_jax.bench import time_host, time_interleaved
+from afford_jax.bench import compile_warm, time_host, time_interleaved
 
 _TOL = 1e-3
 _ITERS = 64
@@ -77,6 +77,25 @@ def _best_host(fn, repeats: int, min_time: float = 0.2):
     return best
 
 
+def _against_pk(ours: dict, pk_fn, probe_repeats: int, probe_min_time: float = 0.2, **kw):
+    """Ours and the pytorch-kinematics baseline timed in alternating rounds.
+
+    The baseline's thread count comes from :func:`_best_host`'s probe first.
+    ``ours`` maps names to zero-argument blocking callables; ``kw`` goes to
+    :func:`~afford_jax.bench.time_interleaved`. Returns ``(timed, probe output,
+    threads)`` with ``timed["pk"]`` the baseline's.
+    """
+    import torch
+
+    _, probe_out, threads = _best_host(pk_fn, probe_repeats, probe_min_time)
+    torch.set_num_threads(threads)
+    try:
+        timed = time_interleaved({**ours, "pk": pk_fn}, **kw)
+    finally:
+        torch.set_num_threads(os.cpu_count() or 1)
+    return timed, probe_out, threads
+
+
 def _load():
     import jax.numpy as jnp  # noqa: F401  (jax set up before torch threads)
     import pytorch_kinematics as pk
@@ -104,7 +123,6 @@ def _urdf_root(robot, chain64):
 
 
 def _fk_records(robot, chain32, root7, batches) -> list[dict]:
-    import jax
     import jax.numpy as jnp
     import torch
 
@@ -116,23 +134,14 @@ def _fk_records(robot, chain32, root7, batches) -> list[dict]:
     for b in batches:
         q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
         root = np.tile(root7, (b, 1)).astype(np.float32)
-        args = (robot.arrays, jnp.asarray(q), jnp.asarray(root))
-        t0 = time.perf_counter()
-        compiled = _fk_links.top.lower(*args).compile()
-        compile_s = time.perf_counter() - t0
-        jax.block_until_ready(compiled(*args))  # first run (allocations) not timed
+        call, compile_s, _ = compile_warm(
+            _fk_links.top, robot.arrays, jnp.asarray(q), jnp.asarray(root)
+        )
         th = torch.as_tensor(q[:, order])
         with torch.no_grad():
-            # The baseline's thread count from a short probe, then both timed in alternating rounds.
-            _, _, threads = _best_host(lambda th=th: chain32.forward_kinematics(th), 3, 0.05)
-            torch.set_num_threads(threads)
-            timed = time_interleaved(
-                {
-                    "ours": lambda c=compiled, a=args: jax.block_until_ready(c(*a)),
-                    "pk": lambda th=th: chain32.forward_kinematics(th),
-                }
+            timed, _, threads = _against_pk(
+                {"ours": call}, lambda th=th: chain32.forward_kinematics(th), 3, 0.05
             )
-            torch.set_num_threads(os.cpu_count() or 1)
         (run_s, ours), (pk_s, ref) = timed["ours"], timed["pk"]
         names = list(robot.link_names)
         want = np.stack([ref[n].get_matrix().numpy()[:, :3, 3] for n in names], 1)
@@ -233,12 +242,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
             )
             compiled, ours_all = {}, []
             for pace in _PACES:
-                p_args = (*args, jnp.asarray(pace, f32))
-                t0 = time.perf_counter()
-                c = kernel.lower(*p_args).compile()
-                compile_s = time.perf_counter() - t0
-                res = jax.block_until_ready(c(*p_args))  # first run (allocations) not timed
-                compiled[pace] = lambda c=c, a=p_args: jax.block_until_ready(c(*a))
+                compiled[pace], compile_s, res = compile_warm(kernel, *args, jnp.asarray(pace, f32))
                 err = _errors(serial64, np.asarray(res.q, np.float64)[:, idx], target_base)
                 ours_all.append(
                     {
@@ -281,16 +285,10 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 )
                 return ik.solve(poses)
 
-            # The baseline's thread count from a probe, then ours (both paces) and the baseline
-            # timed in alternating rounds.
-            _, sol, threads = _best_host(solve, 1 if n >= 64 else 3)
-            torch.set_num_threads(threads)
-            timed = time_interleaved(
-                {**{pace: compiled[pace] for pace in _PACES}, "pk": solve},
-                rounds=_IK_ROUNDS,
-                min_time=_IK_ROUNDS * 0.2,
+            # Ours (both paces) and the baseline timed in alternating rounds.
+            timed, sol, threads = _against_pk(
+                compiled, solve, 1 if n >= 64 else 3, rounds=_IK_ROUNDS, min_time=_IK_ROUNDS * 0.2
             )
-            torch.set_num_threads(os.cpu_count() or 1)
             pk_s = timed["pk"][0]
             for ours in ours_all:
                 ours["run_s"] = timed[ours["pace"]][0]
