@@ -265,3 +265,31 @@ def test_bucketed_index_has_power_of_four_shapes_and_the_same_answers(cloud):
         b = jax.jit(lambda i, q, fn=fn: fn(i, q, 0.25, max_candidates=M))(padded, q)
         for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True):
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
+
+
+def test_planar_cloud_reads_only_its_filled_rows_and_matches_ckdtree():
+    """Points on horizontal planes fill one z-layer of rows: a query reads R = 3 of the 3 x 3."""
+    from afford_jax.affordance import ranked_query
+
+    rng = np.random.default_rng(3)
+    floor = np.c_[rng.uniform(0, 4, (8000, 2)), rng.normal(0.0, 0.003, 8000)]
+    table = np.c_[rng.uniform([1, 1], [2.5, 1.7], (3000, 2)), np.full(3000, 0.75)]
+    pts = np.vstack([floor, table]).astype(np.float32)
+    e = rng.uniform(0, 1, len(pts)).astype(np.float32)
+    q = np.vstack([pts[rng.choice(len(pts), 300)] + rng.normal(0, 0.08, (300, 3)),
+                   rng.uniform([-0.5, -0.5, -0.4], [4.5, 4.5, 1.2], (300, 3))]).astype(np.float32)  # fmt: skip
+    index = build_index(pts, e, cell_size=0.25)
+    assert index.n_rows == 3 and index.stats["rows_per_query"] == 3
+    res = radius_query_jit(index, q, 0.25, max_candidates=M)
+    _check_against_ckdtree(pts, e, q, 0.25, res)
+    assert np.asarray(res.count).max() > M and (np.asarray(res.count) == 0).any()
+    # A volume of scattered points fills every row: all 9 are read.
+    assert build_index(rng.uniform(0, 2, (4000, 3)), cell_size=0.25).n_rows == 9
+    for m in (1, 8):
+        got = ranked_query(index, jnp.asarray(q), 0.25, max_candidates=m)
+        want, ambiguous = _ranked_reference(pts, e, q, 0.25, m)
+        idx, mask = np.asarray(got.idx), np.asarray(got.mask)
+        for i, w in enumerate(want):
+            assert mask[i].sum() == len(w)
+            if not ambiguous[i]:
+                np.testing.assert_array_equal(idx[i, : len(w)], w)

@@ -14,8 +14,11 @@ cell) are counted in ``index.dropped``.
 
 :func:`radius_query` is a pure jittable function (callable inside another
 ``jax.jit``): each query slices the 3 x 3 (y, z) neighbour rows around it
-(``reach = 1``) as 9 contiguous ranges of ``L`` points (rows that cannot meet
-the sphere are empty), computes squared distances, masks by ``radius`` and
+(``reach = 1``) as contiguous ranges of ``L`` points (rows that cannot meet
+the sphere are empty). Only rows that hold points take a slot: ``R``, the most
+non-empty rows among the 3 x 3 around any cell (3 for points on one horizontal
+plane, 9 for a volume), is computed at build time, and each query's non-empty
+rows move to the first ``R`` of its ``R`` ranges. It computes squared distances, masks by ``radius`` and
 keeps the ``M`` nearest with ``lax.top_k``; batches above 256 queries run in
 chunks of 256. ``count`` is the true number of points within ``radius``; past
 the capacity ``M`` the ``M`` nearest are returned, sorted by (distance, point
@@ -93,6 +96,8 @@ class GridIndex:
     """Neighbourhood half-width in cells (1: 3 x 3 rows in y, z)."""
     row_len: jdc.Static[int] = 8
     """L: static length of one row range (the longest window of 9 x-cells, multiple of 8)."""
+    n_rows: jdc.Static[int] = 9
+    """R: row ranges read per query, the most non-empty (y, z) rows among the 3 x 3 around any cell."""
 
     @property
     def stats(self) -> dict:
@@ -100,6 +105,7 @@ class GridIndex:
         return {
             "index_s": float(self.index_s),
             "cell_capacity": int(self.row_len),
+            "rows_per_query": int(self.n_rows),
             "n_cells": int(self.cell_start.shape[0] - 1),
             "dropped": int(self.dropped),
             "n_points": int(self.n_points),
@@ -201,6 +207,7 @@ def build_index(
     hi = np.minimum(np.arange(dims[0]) + _WINDOW, dims[0])
     longest = int((row_cum[..., hi] - row_cum[..., : dims[0]]).max()) if n_cells else 0
     row_len = max(8, -(-longest // 8) * 8)
+    rows_per_query = _rows_per_query(occupancy.reshape(dims[::-1]).sum(axis=2) > 0, bucket)
     if kept + row_len > _MAX_SLOTS:
         raise ValueError(
             f"index of {kept} points is too large; raise cell_size or cap cell_capacity"
@@ -238,7 +245,24 @@ def build_index(
         n_points=jnp.asarray(n, jnp.int32),
         reach=1,
         row_len=row_len,
+        n_rows=rows_per_query,
     )
+
+
+def _rows_per_query(filled: np.ndarray, bucket: bool) -> int:
+    """R: the most rows holding points among the 3 x 3 (y, z) rows around any cell.
+
+    ``filled (nz, ny)`` marks the rows with at least one point. A query outside the
+    grid meets a subset of the rows around the nearest cell inside, so R bounds
+    every query's non-empty rows. ``bucket`` rounds R up to a multiple of 3.
+    """
+    if filled.size == 0 or not filled.any():
+        return 3 if bucket else 1
+    pad = np.pad(filled.astype(np.int32), 1)
+    nz, ny = filled.shape
+    count = sum(pad[1 + dz : 1 + dz + nz, 1 + dy : 1 + dy + ny] for dz, dy in _ROWS[:, ::-1])
+    r = int(count.max())
+    return -(-r // 3) * 3 if bucket else r
 
 
 def radius_query(
@@ -283,10 +307,10 @@ def radius_query(
 
 
 def _row_ranges(index: GridIndex, q: Array, radius: Array):
-    """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, 9), length (Q, 9)).
+    """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, R), length (Q, R)).
 
-    Row ``j`` of query ``i`` is the contiguous range ``start[i, j] : start[i, j] + length[i, j]``
-    of the sorted points (length 0 for rows that cannot meet the sphere).
+    Range ``j`` of query ``i`` is the contiguous slice ``start[i, j] : start[i, j] + length[i, j]``
+    of the sorted points (length 0 for rows that cannot meet the sphere, and for unused ranges).
     """
     dims = index.dims
     finite = jnp.all(jnp.isfinite(q), axis=-1)
@@ -312,25 +336,36 @@ def _row_ranges(index: GridIndex, q: Array, radius: Array):
     x_hi = jnp.clip(hi[:, 0:1], 0, dims[0] - 1)
     start = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_lo, 0)], 0)
     end = jnp.where(ok, index.cell_start[jnp.where(ok, row + x_hi + 1, 0)], 0)
-    return qs, r, start, end - start
+    length = end - start
+    n_rows = index.n_rows
+    if n_rows >= len(_ROWS):
+        return qs, r, start, length
+    # The non-empty rows, in _ROWS order, into the first of n_rows ranges (the rest empty):
+    # build_index made n_rows at least every query's count of non-empty rows.
+    filled = length > 0
+    rank = jnp.cumsum(filled.astype(jnp.int32), axis=1) - 1
+    pick = filled[:, None, :] & (rank[:, None, :] == jnp.arange(n_rows)[None, :, None])
+    start = jnp.sum(jnp.where(pick, start[:, None, :], 0), axis=2)
+    length = jnp.sum(jnp.where(pick, length[:, None, :], 0), axis=2)
+    return qs, r, start, length
 
 
 def _slice_rows(table: Array, start: Array, width: int) -> Array:
-    """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, 9)``: (Q, 9, [3,] L)."""
+    """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, R)``: (Q, R, [3,] L)."""
     if table.ndim == 1:
         return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
     return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
 
 
 def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
-    """Point index of slots ``(Q, k)`` of the 9 rows (slot ``s`` is ``start[s // L] + s % L``)."""
+    """Point index of slots ``(Q, k)`` of the R rows (slot ``s`` is ``start[s // L] + s % L``)."""
     width = index.row_len
     at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
     return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
 
 
 def _slots(index: GridIndex, q: Array, radius: Array):
-    """Candidate slots of each query: d2, within (Q, 9 L) and each row range's start (Q, 9).
+    """Candidate slots of each query: d2, within (Q, R L) and each row range's start (Q, R).
 
     Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
     indices of the few slots it keeps only.
@@ -339,7 +374,7 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     width = index.row_len
     qs, r, start, length = _row_ranges(index, q, radius)
     # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, 9, 3, L)
+    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2

@@ -2,9 +2,9 @@
 
 :func:`ranked_query` scores every indexed point within the radius of a query
 by E + (1 - dist / radius) and returns the best ``M`` in the order (score
-descending, point index ascending). It reads the same 3 x 3 neighbour rows of
+descending, point index ascending). It reads the same neighbour rows (the non-empty ones of the 3 x 3) of
 the :class:`~afford_jax.affordance.GridIndex` as the radius query, but it never
-materialises a per-slot array: on XLA CPU a kernel that writes the (Q, 9 L)
+materialises a per-slot array: on XLA CPU a kernel that writes the (Q, R L)
 scores and reads them back runs several times slower than one whose
 reductions recompute the scores in place.
 
@@ -43,9 +43,9 @@ class RankedResult:
 
 
 def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) -> Array:
-    """Score of every slot of the 9 rows, -inf outside the radius or past a row's end: (Q, 9 L)."""
+    """Score of every slot of the R rows, -inf outside the radius or past a row's end: (Q, R L)."""
     width = index.row_len
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, 9, 3, L)
+    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
     e = _slice_rows(index.sorted_expectation, start, width)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
@@ -73,7 +73,7 @@ def _finish(index: GridIndex, idx: Array, score: Array) -> RankedResult:
 
 def _best(index: GridIndex, qs, r, start, length) -> RankedResult:
     """M = 1: the best score, and the slot holding it named by a float code when it is unique."""
-    n_slots = 9 * index.row_len
+    n_slots = index.n_rows * index.row_len
     score = _scores(index, qs, r, start, length)
     best = jnp.max(score, axis=1)
     hit = (score == best[:, None]) & (score > -jnp.inf)
@@ -108,7 +108,9 @@ def _top(index: GridIndex, qs, r, start, length, m: int) -> RankedResult:
     # partial sort only when its results are read from their start.
     vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(score, k))
     ok = vals > -jnp.inf
-    ids = jnp.where(ok, _point_of(index, start, jnp.minimum(slot, 9 * index.row_len - 1)), _BIG)
+    ids = jnp.where(
+        ok, _point_of(index, start, jnp.minimum(slot, index.n_rows * index.row_len - 1)), _BIG
+    )
     neg, ids = jax.lax.sort((-vals, ids), num_keys=2)
     return _finish(index, ids[:, :m], -neg[:, :m])
 
@@ -132,6 +134,6 @@ def ranked_query(
     if q.ndim != 2 or q.shape[-1] != 3:
         raise ValueError(f"queries must have shape (Q, 3), got {q.shape}")
     qs, r, start, length = _row_ranges(index, q, jnp.asarray(radius, jnp.float32))
-    if m == 1 and 9 * index.row_len < (1 << 21):
+    if m == 1 and index.n_rows * index.row_len < (1 << 21):
         return _best(index, qs, r, start, length)
     return _top(index, qs, r, start, length, m)
