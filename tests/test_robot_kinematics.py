@@ -147,6 +147,41 @@ def test_ik_queue_answer_does_not_depend_on_the_schedule(robot):
     assert ref.converged.mean() > 0.9
 
 
+def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
+    """``stragglers``: the lanes still iterating after the first steps go on in small buffers
+    and end exactly where the one-batch loop leaves them."""
+    import jax
+    import jax.numpy as jnp
+
+    from afford_jax.robot import limb_chains, solve_limb_chains
+    from afford_jax.robot._cli import fk_targets
+    from afford_jax.robot._transforms import mtv, pose_to_rt
+
+    n = 400  # below the queue's batch size: the reference is the plain loop
+    ee, targets, root = fk_targets(robot, n, seed=31)
+    targets[3::41] = np.nan  # masked lanes
+    targets[9::23] += np.array([0.0, 0.0, 3.0])  # unreachable: they run until pace stops them
+
+    @jax.jit
+    def solve(chains, targets, root):
+        rr, rt = pose_to_rt(root.T)
+        local = mtv(rr, targets.T - rt).T
+        return [
+            solve_limb_chains(chains, local, 1e-3, 0.02, pace=8.0, max_iters=it, stragglers=s)
+            for it, s in [(24, 0), (24, 16), (24, 32), (2, 0)]
+        ]
+
+    chains = limb_chains(robot.arrays, np.tile(robot.neutral, (n, 1)), ee)
+    args = (chains, jnp.asarray(targets, jnp.float32), jnp.asarray(root, jnp.float32))
+    plain, staged, wider, two = jax.device_get(solve(*args))
+    for got in (staged, wider):
+        for a, b in zip(got, plain, strict=True):
+            np.testing.assert_array_equal(a, b)
+    # Many lanes were still iterating after the shared steps: several buffers of 16 ran.
+    assert n - two[2].sum() > 4 * 16
+    assert plain[2].mean() > 0.8 and not plain[2][9::23].any() and not plain[2][3::41].any()
+
+
 def test_ik_pace_gives_up_on_lanes_that_cannot_converge(robot):
     from afford_jax.robot._cli import fk_targets
 

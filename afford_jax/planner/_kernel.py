@@ -156,9 +156,20 @@ def _quat_rotate_rows(quat: jax.Array, v: jax.Array) -> jax.Array:
     return v + w * t + jnp.cross(jnp.broadcast_to(xyz, v.shape), t)
 
 
+# Most contacts reach their support in a step or two; the few that take longer go on in
+# buffers of this many lanes (robot.solve_limb_chains' ``stragglers``).
+_IK_STRAGGLERS = 64
+
 # Compaction capacities (afford_jax._lanes.bucket): a power of two, so a run compiles few shapes.
 # About a sixteenth of the lanes per pass: typically a fraction of the slots hold a checked
 # successor with a contact, and a pass over padding costs as much as one over real lanes.
+_PASS_DIV = 16
+_SEARCH_MIN = 16
+_IK_MIN = 32
+
+
+def _capacity(n: int, lo: int) -> int:
+    return bucket(n // _PASS_DIV, lo)
 
 
 def _ranked_candidates(
@@ -180,7 +191,7 @@ def _ranked_candidates(
         return res.idx, res.mask & valid[:, None]
 
     init = (jnp.full((q, m), -1, jnp.int32), jnp.zeros((q, m), bool))
-    idx, ok = _map_compact(ask, bucket(q // 16), search, init)
+    idx, ok = _map_compact(ask, _capacity(q, _SEARCH_MIN), search, init)
     if index.points.shape[0] == 0:  # a scene without support of this kind: nothing to gather
         return jnp.zeros((*idx.shape, 3), jnp.float32), jnp.zeros(idx.shape, jnp.float32), ok
     at = jnp.maximum(idx, 0)
@@ -245,15 +256,23 @@ def validate_poses(
     def ik(lane, target, valid):
         chains = data.chains.rows(row[lane])
         goal = _quat_rotate_rows(_quat_conj(data.root_quat), target - root_pos[lane // 4])
+        # Padding lanes of a compacted pass aim nowhere (a masked goal), so they take no steps.
+        goal = jnp.where(valid[:, None], goal, jnp.nan)
         qc, _, conv = solve_limb_chains(
-            chains, goal, ik_tol, ik_damping, pace=ik_pace, max_iters=ik_iters
+            chains,
+            goal,
+            ik_tol,
+            ik_damping,
+            pace=ik_pace,
+            max_iters=ik_iters,
+            stragglers=_IK_STRAGGLERS,
         )
         return conv & valid, qc
 
     chain_q0 = data.chains.q[row]  # (B*4, L)
     conv0, qc_0 = _map_compact(
         need,
-        bucket(b * 4 // 16, 32),
+        _capacity(b * 4, _IK_MIN),
         lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
         (jnp.zeros(b * 4, bool), chain_q0),
     )
@@ -269,7 +288,7 @@ def validate_poses(
     convr, qc_r = (
         _map_compact(
             rest,
-            bucket(b * 4 // 16, 32),
+            _capacity(b * 4, _IK_MIN),
             lambda ln, ok: ik(ln // (m - 1), cand_pos[ln // (m - 1), 1 + ln % (m - 1)], ok),
             (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
         )

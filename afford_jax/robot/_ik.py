@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
-from afford_jax._lanes import bucket
+from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
 from afford_jax.robot._jit import KernelJit
@@ -176,6 +176,9 @@ _QUEUE_MIN = 512
 _SLOTS = 2048
 _MIN_SLOTS = 16
 _TURN = 4
+# With ``stragglers`` (solve_limb_chains), every lane takes up to this many steps together
+# before the lanes still iterating go on in small buffers.
+_STAGED_FIRST = 2
 
 
 # Defaults of the solver's traced options (robot.ik, solve_ik, solve_limb_chains).
@@ -254,6 +257,38 @@ def _iterate(tables, goal, qc, done, opts, n_iters: int, early_exit: bool):
         return (i + 1, *_step(tables, goal, opts, n_iters, qc, done, prev, i)[:3])
 
     return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1]
+
+
+def _iterate_staged(tables, goal, qc, done, opts, n_iters: int, first: int, capacity: int):
+    """:func:`_iterate` with early exit, for batches in which most lanes finish in a few steps.
+
+    Every lane takes up to ``first`` steps together; the lanes still iterating then go on in
+    buffers of ``capacity`` lanes (as many as needed) from their own state, so a few slow
+    lanes no longer hold the whole batch in the loop. Each lane takes exactly the steps of
+    :func:`_iterate`.
+    """
+    prev = jnp.full(qc.shape[:1], jnp.inf, qc.dtype)
+
+    def run(tab, g, state, i_end):
+        def cond(st):
+            i, _, dn, _ = st
+            return (i < i_end) & ~jnp.all(dn)
+
+        def body(st):
+            i, q, dn, pv = st
+            return (i + 1, *_step(tab, g, opts, n_iters, q, dn, pv, i)[:3])
+
+        return jax.lax.while_loop(cond, body, state)
+
+    _, qc, done, prev = run(tables, goal, (jnp.int32(0), qc, done, prev), min(first, n_iters))
+    if first >= n_iters:
+        return qc
+
+    def rest(lanes, valid):
+        state = (jnp.int32(first), qc[lanes], done[lanes] | ~valid, prev[lanes])
+        return run(_take(tables, lanes), goal[lanes], state, n_iters)[1]
+
+    return map_compact(~done, capacity, rest, qc)
 
 
 def _residual(tables, goal, qc):
@@ -492,6 +527,7 @@ def solve_limb_chains(
     max_iters: int,
     early_exit: bool = True,
     restarts: int = 0,
+    stragglers: int = 0,
 ):
     """The iterations of :func:`solve_ik` on prepared chains (traceable; call it inside a jit).
 
@@ -517,6 +553,14 @@ def solve_limb_chains(
 
     ``active_set`` (traced, default True): joints at a limit that the gradient
     pushes further out leave the step (see :func:`solve_ik`).
+
+    ``stragglers`` (static, with ``early_exit`` and no restarts; 0, the default,
+    turns it off): every lane takes its first steps with the whole batch, then
+    the lanes still iterating go on in buffers of ``stragglers`` lanes. For
+    batches in which most lanes converge in a step or two (the planner's
+    contacts, which start next to their targets), a few slow lanes then no
+    longer keep the whole batch iterating. Every lane takes the same steps as
+    in one batch, so the answer is the same.
     """
     dt = chains.q.dtype
     tables = chains.tables()
@@ -533,7 +577,12 @@ def solve_limb_chains(
     max_step = jnp.asarray(max_step, dt)
     b = qc0.shape[0]
     opts = (tol, lam2, max_step, jnp.asarray(pace, dt), jnp.asarray(active_set, bool))
-    if early_exit and (restarts or b >= _QUEUE_MIN):
+    if early_exit and not restarts and stragglers > 0:
+        qc = _iterate_staged(
+            tables, goal, qc0, ~finite, opts, max_iters, _STAGED_FIRST, min(stragglers, b)
+        )
+        err = _residual(tables, goal, qc)
+    elif early_exit and (restarts or b >= _QUEUE_MIN):
         qc, err = _solve_queue(tables, goal, qc0, finite, opts, max_iters, restarts)
     else:
         qc = _iterate(tables, goal, qc0, ~finite, opts, max_iters, early_exit)
