@@ -3,7 +3,9 @@
 Records, one per configuration (scenario x distance):
 ``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
 ``same_plan``, and impl ``reference``), ``plan_frontier`` (frontier of
-``FRONTIER`` paths), both warm (kernels compiled beforehand); then two ``sweep``
+``FRONTIER`` paths, and again with the wide beam of ``WIDE_FRONTIER`` paths,
+whose kernel calls validate more poses each: the throughput end of the
+trade-off), all warm (kernels compiled beforehand); then two ``sweep``
 records (plans per second of a warm sweep over the 2 m configurations, one cell at a
 time and one per CPU core) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
@@ -30,6 +32,7 @@ from afford_jax.planner import (
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
 FRONTIER = 8  # the fastest beam on the Table I configurations (measured against 4, 16 and 32)
+WIDE_FRONTIER = 64  # more validations per second, but more of them per plan
 
 
 def _configs(quick: bool):
@@ -119,6 +122,7 @@ def _sweep_records(params: PlannerParams) -> list[dict]:
 def run(quick: bool) -> list[dict]:
     out: list[dict] = []
     exact, beam = PlannerParams(), PlannerParams(frontier=FRONTIER)
+    wide = PlannerParams(frontier=WIDE_FRONTIER)
     model = pose_model()
     for name, d in _configs(quick):
         sc = load_scenario(name)
@@ -144,6 +148,10 @@ def run(quick: bool) -> list[dict]:
         plan_in(env, sc.start, heading, d, beam)
         warm = plan_in(env, sc.start, heading, d, beam)
         out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER))
+        if not quick:
+            plan_in(env, sc.start, heading, d, wide)
+            warm = plan_in(env, sc.start, heading, d, wide)
+            out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=WIDE_FRONTIER))
     if not quick:
         out.extend(_sweep_records(beam))
         s = _first_plan_s()
