@@ -293,3 +293,19 @@ def test_planar_cloud_reads_only_its_filled_rows_and_matches_ckdtree():
             assert mask[i].sum() == len(w)
             if not ambiguous[i]:
                 np.testing.assert_array_equal(idx[i, : len(w)], w)
+
+
+def test_layers_shift_so_that_close_planes_share_one():
+    """Tables at 0.70 and 0.78 m straddle the layer boundary at 0.75 m above the floor; the
+    index starts its layers lower, so each query still reads one layer of rows."""
+    rng = np.random.default_rng(4)
+    floor = np.c_[rng.uniform(0, 3, (4000, 2)), np.zeros(4000)]
+    low = np.c_[rng.uniform([0.5, 0.5], [1.5, 1.0], (1500, 2)), np.full(1500, 0.70)]
+    high = np.c_[rng.uniform([1.4, 0.5], [2.5, 1.0], (1500, 2)), np.full(1500, 0.78)]
+    pts = np.vstack([floor, low, high]).astype(np.float32)
+    assert len({int(z / 0.25) for z in (0.70, 0.78)}) == 2
+    index = build_index(pts, cell_size=0.25)
+    assert index.n_rows == 3 and float(index.origin[2]) < 0.0
+    q = (pts[rng.choice(len(pts), 300)] + rng.normal(0, 0.1, (300, 3))).astype(np.float32)
+    res = radius_query_jit(index, q, 0.25, max_candidates=M)
+    _check_against_ckdtree(pts, np.ones(len(pts), np.float32), q, 0.25, res)

@@ -15,11 +15,14 @@ cell) are counted in ``index.dropped``.
 :func:`radius_query` is a pure jittable function (callable inside another
 ``jax.jit``): each query slices the 3 x 3 (y, z) neighbour rows around it
 (``reach = 1``) as contiguous ranges of ``L`` points (rows that cannot meet
-the sphere are empty). Only rows that hold points take a slot: ``R``, the most
-non-empty rows among the 3 x 3 around any cell (3 for points on one horizontal
-plane, 9 for a volume), is computed at build time, and each query's non-empty
-rows move to the first ``R`` of its ``R`` ranges. It computes squared distances, masks by ``radius`` and
-keeps the ``M`` nearest with ``lax.top_k``; batches above 256 queries run in
+the sphere are empty). Only rows that hold points take a range: ``R``, the
+most non-empty rows among the 3 x 3 around any cell (3 for points on
+horizontal planes, 9 for a volume), is fixed at build time, and a query's
+non-empty rows fill its ``R`` ranges in order. The z-layers start 0, 1/4, 1/2
+or 3/4 of a cell below the lowest point, whichever gives the smallest ``R``
+(two nearby planes on either side of a layer boundary would otherwise double
+it). The query computes squared distances, masks by ``radius`` and keeps the
+``M`` nearest with ``lax.top_k``; batches above 256 queries run in
 chunks of 256. ``count`` is the true number of points within ``radius``; past
 the capacity ``M`` the ``M`` nearest are returned, sorted by (distance, point
 index), exactly, for any number of equal distances: ``top_k`` takes the M + 1
@@ -177,6 +180,7 @@ def build_index(
 
     origin = pts.min(axis=0) if n else np.zeros(3, np.float32)
     top = pts.max(axis=0) if n else np.zeros(3, np.float32)
+    origin[2] -= _layer_shift(pts, origin, cs, bucket)
     step = np.array([cs / _X_SPLIT, cs, cs], np.float32)
     dims = np.floor((top - origin) / step).astype(np.int64) + 1
     n_cells = int(np.prod(dims))
@@ -247,6 +251,35 @@ def build_index(
         row_len=row_len,
         n_rows=rows_per_query,
     )
+
+
+def _filled_rows(pts: np.ndarray, origin: np.ndarray, cs: float) -> np.ndarray:
+    """(nz, ny) mask of the (y, z) rows that hold at least one of ``pts``."""
+    yz = np.floor((pts[:, 1:] - origin[1:]) / cs).astype(np.int64)
+    ny, nz = yz.max(axis=0) + 1
+    filled = np.zeros((nz, ny), bool)
+    filled[yz[:, 1], yz[:, 0]] = True
+    return filled
+
+
+def _layer_shift(pts: np.ndarray, origin: np.ndarray, cs: float, bucket: bool) -> float:
+    """How far below the lowest point the z-layers start: the shift (0, 1/4, 1/2 or 3/4 of a cell)
+    that gives the fewest rows per query (:func:`_rows_per_query`), the smallest on a tie.
+
+    Points on a few horizontal planes fill few z-layers, unless a layer boundary falls between
+    two nearby planes (tables of 0.70 and 0.78 m with cells of 0.25 m): a shift moves it.
+    """
+    if len(pts) == 0:
+        return 0.0
+    best, best_rows = 0.0, None
+    for k in range(4):
+        shifted = origin - np.array([0.0, 0.0, k * cs / 4], np.float32)
+        rows = _rows_per_query(_filled_rows(pts, shifted, cs), bucket)
+        if best_rows is None or rows < best_rows:
+            best, best_rows = k * cs / 4, rows
+        if best_rows <= 3:  # one layer of rows: no shift can do better once bucketed
+            break
+    return best
 
 
 def _rows_per_query(filled: np.ndarray, bucket: bool) -> int:
