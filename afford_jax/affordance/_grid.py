@@ -253,33 +253,31 @@ def build_index(
     )
 
 
-def _filled_rows(pts: np.ndarray, origin: np.ndarray, cs: float) -> np.ndarray:
-    """(nz, ny) mask of the (y, z) rows that hold at least one of ``pts``."""
-    yz = np.floor((pts[:, 1:] - origin[1:]) / cs).astype(np.int64)
-    ny, nz = yz.max(axis=0) + 1
-    filled = np.zeros((nz, ny), bool)
-    filled[yz[:, 1], yz[:, 0]] = True
-    return filled
-
-
 def _layer_shift(pts: np.ndarray, origin: np.ndarray, cs: float, bucket: bool) -> float:
     """How far below the lowest point the z-layers start: the shift (0, 1/4, 1/2 or 3/4 of a cell)
     that gives the fewest rows per query (:func:`_rows_per_query`), the smallest on a tie.
 
     Points on a few horizontal planes fill few z-layers, unless a layer boundary falls between
-    two nearby planes (tables of 0.70 and 0.78 m with cells of 0.25 m): a shift moves it.
+    two nearby planes (tables of 0.70 and 0.78 m with cells of 0.25 m): a shift moves it. The
+    rows are counted once, in quarter-cell layers; this only picks the shift (the index's R is
+    counted again from its own cells).
     """
     if len(pts) == 0:
         return 0.0
-    best, best_rows = 0.0, None
+    zq = np.floor((pts[:, 2] - origin[2]) / (cs / 4)).astype(np.int64)
+    yc = np.floor((pts[:, 1] - origin[1]) / cs).astype(np.int64)
+    quarter = np.zeros((zq.max() + 1, yc.max() + 1), bool)
+    quarter[zq, yc] = True
+    best, best_rows = 0, None
     for k in range(4):
-        shifted = origin - np.array([0.0, 0.0, k * cs / 4], np.float32)
-        rows = _rows_per_query(_filled_rows(pts, shifted, cs), bucket)
+        pad = (-(k + quarter.shape[0])) % 4
+        lifted = np.pad(quarter, ((k, pad), (0, 0)))
+        rows = _rows_per_query(lifted.reshape(-1, 4, quarter.shape[1]).any(axis=1), bucket)
         if best_rows is None or rows < best_rows:
-            best, best_rows = k * cs / 4, rows
+            best, best_rows = k, rows
         if best_rows <= 3:  # one layer of rows: no shift can do better once bucketed
             break
-    return best
+    return best * cs / 4
 
 
 def _rows_per_query(filled: np.ndarray, bucket: bool) -> int:
