@@ -248,15 +248,21 @@ def _iterate(tables, goal, qc, done, opts, n_iters: int, early_exit: bool):
 
         return jax.lax.fori_loop(0, n_iters, fixed, (qc, done, prev))[0]
 
-    def cond(state):
-        i, _, done, _ = state
-        return (i < n_iters) & ~jnp.all(done)
+    return _run_steps(tables, goal, opts, n_iters, (jnp.int32(0), qc, done, prev), n_iters)[1]
 
-    def body(state):
-        i, qc, done, prev = state
-        return (i + 1, *_step(tables, goal, opts, n_iters, qc, done, prev, i)[:3])
 
-    return jax.lax.while_loop(cond, body, (jnp.int32(0), qc, done, prev))[1]
+def _run_steps(tables, goal, opts, budget: int, state, i_end: int):
+    """Early-exit steps of ``state = (i, qc, done, prev)`` until step ``i_end`` or every lane is done."""
+
+    def cond(st):
+        i, _, dn, _ = st
+        return (i < i_end) & ~jnp.all(dn)
+
+    def body(st):
+        i, q, dn, pv = st
+        return (i + 1, *_step(tables, goal, opts, budget, q, dn, pv, i)[:3])
+
+    return jax.lax.while_loop(cond, body, state)
 
 
 def _iterate_staged(tables, goal, qc, done, opts, n_iters: int, first: int, capacity: int):
@@ -268,25 +274,14 @@ def _iterate_staged(tables, goal, qc, done, opts, n_iters: int, first: int, capa
     :func:`_iterate`.
     """
     prev = jnp.full(qc.shape[:1], jnp.inf, qc.dtype)
-
-    def run(tab, g, state, i_end):
-        def cond(st):
-            i, _, dn, _ = st
-            return (i < i_end) & ~jnp.all(dn)
-
-        def body(st):
-            i, q, dn, pv = st
-            return (i + 1, *_step(tab, g, opts, n_iters, q, dn, pv, i)[:3])
-
-        return jax.lax.while_loop(cond, body, state)
-
-    _, qc, done, prev = run(tables, goal, (jnp.int32(0), qc, done, prev), min(first, n_iters))
+    state = (jnp.int32(0), qc, done, prev)
+    _, qc, done, prev = _run_steps(tables, goal, opts, n_iters, state, min(first, n_iters))
     if first >= n_iters:
         return qc
 
     def rest(lanes, valid):
         state = (jnp.int32(first), qc[lanes], done[lanes] | ~valid, prev[lanes])
-        return run(_take(tables, lanes), goal[lanes], state, n_iters)[1]
+        return _run_steps(_take(tables, lanes), goal[lanes], opts, n_iters, state, n_iters)[1]
 
     return map_compact(~done, capacity, rest, qc)
 
