@@ -2,11 +2,11 @@
 
 :func:`ranked_query` scores every indexed point within the radius of a query
 by E + (1 - dist / radius) and returns the best ``M`` in the order (score
-descending, point index ascending). It reads the same neighbour rows (the non-empty ones of the 3 x 3) of
-the :class:`~afford_jax.affordance.GridIndex` as the radius query, but it never
-materialises a per-slot array: on XLA CPU a kernel that writes the (Q, R L)
-scores and reads them back runs several times slower than one whose
-reductions recompute the scores in place.
+descending, point index ascending). It reads the same neighbour rows of the
+:class:`~afford_jax.affordance.GridIndex` as the radius query (the non-empty
+ones of the 3 x 3), but it never materialises a per-slot array: on XLA CPU a
+kernel that writes the (Q, R L) scores and reads them back runs several times
+slower than one whose reductions recompute the scores in place.
 
 ``M = 1`` (the planner's first pass) is two float reductions: the best score,
 then a code ``T * count + sum(slot)`` over the slots holding it, which names
