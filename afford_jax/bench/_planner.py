@@ -2,12 +2,12 @@
 
 Records, one per configuration (scenario x distance):
 ``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
-``same_plan``, and impl ``reference``), ``plan_frontier`` (frontier of
-``FRONTIER`` paths, and again with the wide beam of ``WIDE_FRONTIER`` paths,
-whose kernel calls validate more poses each: the throughput end of the
-trade-off), all warm (kernels compiled beforehand); then two ``sweep``
-records (plans per second of a warm sweep over the 2 m configurations, one cell at a
-time and one per CPU core) and one
+``same_plan``, and impl ``reference``) and ``plan_frontier`` (a beam of
+``FRONTIER`` paths, and one of ``WIDE_FRONTIER`` paths, whose kernel calls
+validate more poses each: the throughput end of the trade-off; each record the
+median of ``_FRONTIER_RUNS`` runs), all warm (kernels compiled beforehand);
+then two ``sweep`` records (plans per second of a warm sweep over the 2 m
+configurations, one cell at a time and one per CPU core) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
 default scenario end to end, capture and compilation included.
 """
@@ -65,6 +65,18 @@ def _record(bench, impl, name, d, plan, batch=1, **extra):
         "hand_contacts": plan.hand_contacts,
         **extra,
     }
+
+
+_FRONTIER_RUNS = 3  # warm runs per frontier record; the record is the median one
+
+
+def _median_plan(env, start, heading, d, params, runs: int = _FRONTIER_RUNS):
+    """The run of median planning time among ``runs`` warm plans (the same plan every time)."""
+    plans = sorted(
+        (plan_in(env, start, heading, d, params) for _ in range(runs)),
+        key=lambda p: p.stats["planning_s"],
+    )
+    return plans[len(plans) // 2]
 
 
 def _first_plan_s() -> float:
@@ -145,13 +157,20 @@ def run(quick: bool) -> list[dict]:
             )
         )
         out.append(_record("plan_exact", "reference", name, d, ref, same_plan=same))
-        plan_in(env, sc.start, heading, d, beam)
-        warm = plan_in(env, sc.start, heading, d, beam)
-        out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=FRONTIER))
-        if not quick:
-            plan_in(env, sc.start, heading, d, wide)
-            warm = plan_in(env, sc.start, heading, d, wide)
-            out.append(_record("plan_frontier", "afford_jax", name, d, warm, batch=WIDE_FRONTIER))
+        for params in (beam, wide) if not quick else (beam,):
+            plan_in(env, sc.start, heading, d, params)  # compiles
+            warm = _median_plan(env, sc.start, heading, d, params)
+            out.append(
+                _record(
+                    "plan_frontier",
+                    "afford_jax",
+                    name,
+                    d,
+                    warm,
+                    batch=params.frontier,
+                    runs=_FRONTIER_RUNS,
+                )
+            )
     if not quick:
         out.extend(_sweep_records(beam))
         s = _first_plan_s()
