@@ -113,7 +113,11 @@ def _halves(calls, rounds: int) -> None:
         for i in range(2)
     ]
     d = PlannerParams()  # record() plans with the defaults
-    statics = {"n_candidates": d.max_candidates, "ik_iters": d.ik_iters}
+    statics = {
+        "n_candidates": d.max_candidates,
+        "ik_iters": d.ik_iters,
+        "collide": d.collision_margin >= 0,
+    }
     half, _ = _search.compiled(expand_kernel, "expand", statics, *split[0][0])
     pool = ThreadPoolExecutor(1)
 

@@ -26,6 +26,7 @@ SUITES: dict[str, str] = {
     "affordance": "afford_jax.bench._affordance",
     "kinematics": "afford_jax.bench._kinematics",
     "planner": "afford_jax.bench._planner",
+    "collision": "afford_jax.bench._collision",
 }
 
 

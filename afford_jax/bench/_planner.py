@@ -2,10 +2,13 @@
 
 Records, one per configuration (scenario x distance):
 ``plan_exact`` (impl ``afford_jax`` with ``speedup_vs_reference`` and
-``same_plan``, and impl ``reference``) and ``plan_frontier`` (a beam of
-``FRONTIER`` paths, and one of ``WIDE_FRONTIER`` paths, whose kernel calls
-validate more poses each: the throughput end of the trade-off; each record the
-median of ``_FRONTIER_RUNS`` runs), all warm (kernels compiled beforehand);
+``same_plan``, and impl ``reference``; both with the collision test) and
+``plan_frontier`` (a beam of ``FRONTIER`` paths, and one of ``WIDE_FRONTIER``
+paths, whose kernel calls validate more poses each: the throughput end of the
+trade-off; each record the median of ``_FRONTIER_RUNS`` runs; the beam of
+``FRONTIER`` also without the collision test, impl ``no_collision``, and its
+``collision_overhead``: planning time with the test over planning time
+without, minus one), all warm (kernels compiled beforehand);
 then two ``sweep`` records (plans per second of a warm sweep over the 2 m
 configurations, one cell at a time and one per CPU core) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
@@ -64,6 +67,8 @@ def _record(bench, impl, name, d, plan, batch=1, **extra):
         "host_ms_per_iter": s.get("host_ms_per_iter"),
         "shards": s.get("shards"),
         "hand_contacts": plan.hand_contacts,
+        "collision_checks": s.get("collision_checks"),
+        "collision_rejected": s.get("collision_rejected"),
         **extra,
     }
 
@@ -161,6 +166,25 @@ def run(quick: bool) -> list[dict]:
         for params in (beam, wide) if not quick else (beam,):
             plan_in(env, sc.start, heading, d, params)  # compiles
             warm = _median_plan(env, sc.start, heading, d, params)
+            extra = {}
+            if params is beam:
+                free = beam.replace(collision_margin=-1.0)
+                plan_in(env, sc.start, heading, d, free)  # compiles
+                off = _median_plan(env, sc.start, heading, d, free)
+                out.append(
+                    _record(
+                        "plan_frontier",
+                        "no_collision",
+                        name,
+                        d,
+                        off,
+                        batch=params.frontier,
+                        runs=_FRONTIER_RUNS,
+                    )
+                )
+                extra["collision_overhead"] = (
+                    warm.stats["planning_s"] / max(off.stats["planning_s"], 1e-9) - 1.0
+                )
             out.append(
                 _record(
                     "plan_frontier",
@@ -170,6 +194,7 @@ def run(quick: bool) -> list[dict]:
                     warm,
                     batch=params.frontier,
                     runs=_FRONTIER_RUNS,
+                    **extra,
                 )
             )
     if not quick:

@@ -30,21 +30,36 @@ def pose_model(robot: str = "armar4") -> PoseModel:
 
 
 def scenario_environment(
-    scenario: str | Path | Scenario, seed: int = 0, lam: float = 0.5, cell_size: float = 0.25
+    scenario: str | Path | Scenario,
+    seed: int = 0,
+    lam: float = 0.5,
+    cell_size: float = 0.25,
+    field_cell: float = 0.03,
 ) -> Environment:
     """Capture a scenario (name, YAML path or :class:`~afford_jax.scene.Scenario`) with the
     simulated sensor (``seed``) and perceive it.
 
     Cached per process by the scenario's content: an edited YAML file is captured again.
     """
-    return _environment(_scenario(scenario), int(seed), float(lam), float(cell_size))
+    return _environment(
+        _scenario(scenario), int(seed), float(lam), float(cell_size), float(field_cell)
+    )
 
 
 @functools.lru_cache(maxsize=16)
-def _environment(sc: Scenario, seed: int, lam: float, cell_size: float) -> Environment:
+def _environment(
+    sc: Scenario, seed: int, lam: float, cell_size: float, field_cell: float
+) -> Environment:
     from afford_jax.scene import capture
 
-    return perceive(capture(sc, seed=seed), name=sc.name, lam=lam, seed=seed, cell_size=cell_size)
+    return perceive(
+        capture(sc, seed=seed),
+        name=sc.name,
+        lam=lam,
+        seed=seed,
+        cell_size=cell_size,
+        field_cell=field_cell,
+    )
 
 
 def _scenario(scenario: str | Path | Scenario) -> Scenario:
@@ -59,11 +74,13 @@ def _cell_size(params: PlannerParams) -> float:
 
 
 def _body_band(env: Environment):
-    """A 2D tree of the scene points at body height above the floor (built once per scene)."""
+    """A 2D tree of the scene points at body height above the floor (built once per scene;
+    the points the distance field keeps, so isolated outliers do not count)."""
     from scipy.spatial import cKDTree
 
-    h = env.points[:, 2] - env.floor_z
-    return cKDTree(env.points[(h > _BODY_Z[0]) & (h < _BODY_Z[1]), :2])
+    pts = env.field_points
+    h = pts[:, 2] - env.floor_z
+    return cKDTree(pts[(h > _BODY_Z[0]) & (h < _BODY_Z[1]), :2])
 
 
 def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
@@ -97,7 +114,8 @@ def plan_in(
     )
     if not (math.isfinite(task.distance) and task.distance > 0):
         raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
-    reason = _obstacle_reason(env, task.start)
+    # With the collision test on, the kernel checks the start pose's whole body instead.
+    reason = _obstacle_reason(env, task.start) if params.collision_margin < 0 else None
     if reason is not None:
         return Plan(
             task=task,
@@ -121,7 +139,7 @@ def plan_scenario(
     ``distance`` (default: its first distance)."""
     params = params or PlannerParams()
     sc = _scenario(scenario)
-    env = scenario_environment(sc, seed, params.lam, _cell_size(params))
+    env = scenario_environment(sc, seed, params.lam, _cell_size(params), params.field_cell)
     d = float(sc.distances[0] if distance is None else distance)
     return plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
 
@@ -140,5 +158,12 @@ def plan_cloud(
     params = params or PlannerParams()
     points = load_cloud(cloud) if isinstance(cloud, (str, Path)) else np.asarray(cloud, float)
     name = str(cloud) if isinstance(cloud, (str, Path)) else "cloud"
-    env = perceive(points, name=name, lam=params.lam, seed=seed, cell_size=_cell_size(params))
+    env = perceive(
+        points,
+        name=name,
+        lam=params.lam,
+        seed=seed,
+        cell_size=_cell_size(params),
+        field_cell=params.field_cell,
+    )
     return plan_in(env, start_xy, math.radians(heading_deg), distance, params)

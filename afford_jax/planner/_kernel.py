@@ -4,8 +4,8 @@ Leading batch axes are explicit: ``K`` paths in the frontier, ``S`` successor
 slots per path (the observed successors of the path's last pose, padded with
 -1), the four end effectors ``EE_NAMES`` and ``M`` support candidates per
 contact end effector. Everything a sweep varies (``max_cand_dist``,
-``ik_tol``, ``ik_damping``, ``ik_pace``, the contact-duration limits) is traced; ``M`` and
-the IK budget are static.
+``ik_tol``, ``ik_damping``, ``ik_pace``, the contact-duration limits, the collision margin)
+is traced; ``M``, the IK budget and whether the collision test runs are static.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ import numpy as np
 from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, ranked_query
+from afford_jax.collision import DistanceField, PairBlocks, RobotSpheres, body_clearance
 from afford_jax.ngram import NgramTables, score_next
 from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
 
@@ -60,6 +61,12 @@ class KernelData:
     """Root orientation (w, x, y, z) facing along the path. Shape: (4,)."""
     max_run: jax.Array
     """Longest run of consecutive poses keeping a hand contact, for LH and RH. Shape: (2,)."""
+    spheres: RobotSpheres
+    """The robot's collision spheres and self-collision pairs."""
+    pairs: PairBlocks
+    """The self-collision pairs as dense blocks."""
+    field: DistanceField
+    """Distance field of the scene (all points; points off horizontal support surfaces)."""
 
 
 @jdc.pytree_dataclass
@@ -67,7 +74,15 @@ class Validation:
     """Result of validating a batch of placed configuration poses (Algorithm 3)."""
 
     valid: jax.Array
-    """Every contact end effector found a reachable support. Shape: (B,)."""
+    """Every contact end effector found a reachable support and the body is clear. Shape: (B,)."""
+    collides: jax.Array
+    """Support and IK passed but the body collides (the reason the pose is not valid). Shape: (B,)."""
+    clearance: jax.Array
+    """Smallest distance of the body (contacts apart) to the scene, metres; +inf unchecked. Shape: (B,)."""
+    nearest: jax.Array
+    """Sphere that has ``clearance`` (-1 unchecked). Shape: (B,)."""
+    worst: jax.Array
+    """Sphere that fails the collision test by the most (-1 unchecked). Shape: (B,)."""
     q: jax.Array
     """Joint vector refined by IK. Shape: (B, n_q)."""
     contact: jax.Array
@@ -99,7 +114,7 @@ class Expansion:
 
 
 def _pack(ex: Expansion) -> tuple[jax.Array, jax.Array]:
-    """An expansion as two arrays, (K*S, 5) int32 and (K*S, sum(_FLOAT_WIDTHS) + n_q) float32.
+    """An expansion as two arrays, (K*S, 8) int32 and (K*S, sum(_FLOAT_WIDTHS) + n_q) float32.
 
     The host reads a kernel's answer once per call; one transfer per array costs
     more than the packing, so the ten fields travel as two.
@@ -113,24 +128,35 @@ def _pack(ex: Expansion) -> tuple[jax.Array, jax.Array]:
             col(ex.checked).astype(jnp.int32),
             col(ex.valid).astype(jnp.int32),
             col(ex.hand_run),
+            col(v.collides).astype(jnp.int32),
+            col(v.nearest),
+            col(v.worst),
         ],
         axis=1,
     )
     floats = jnp.concatenate(
-        [col(ex.step_logp), col(ex.distance), col(v.contact), col(v.belief), col(v.root), v.q],
+        [
+            col(ex.step_logp),
+            col(ex.distance),
+            col(v.contact),
+            col(v.belief),
+            col(v.root),
+            col(v.clearance),
+            v.q,
+        ],
         axis=1,
     )
     return ints, floats
 
 
 # Column widths of the packed float array, in _pack's order; the joints fill the rest.
-_FLOAT_WIDTHS = (1, 1, 12, 4, 7)  # step_logp, distance, contact (4 x 3), belief, root
+_FLOAT_WIDTHS = (1, 1, 12, 4, 7, 1)  # step_logp, distance, contact (4 x 3), belief, root, clearance
 
 
 def unpack(ints: np.ndarray, floats: np.ndarray, k: int) -> Expansion:
     """The :class:`Expansion` (numpy arrays) of a packed kernel answer for K paths."""
     s = ints.shape[0] // k
-    logp, dist, contact, belief, root, q = np.split(floats, np.cumsum(_FLOAT_WIDTHS), axis=1)
+    logp, dist, contact, belief, root, clear, q = np.split(floats, np.cumsum(_FLOAT_WIDTHS), axis=1)
     valid = ints[:, 2].astype(bool)
     return Expansion(
         pose=ints[:, 0].reshape(k, s),
@@ -140,7 +166,15 @@ def unpack(ints: np.ndarray, floats: np.ndarray, k: int) -> Expansion:
         distance=dist.reshape(k, s),
         hand_run=ints[:, 3:5].reshape(k, s, 2),
         validation=Validation(
-            valid=valid, q=q, contact=contact.reshape(-1, 4, 3), belief=belief, root=root
+            valid=valid,
+            collides=ints[:, 5].astype(bool),
+            clearance=clear[:, 0],
+            nearest=ints[:, 6],
+            worst=ints[:, 7],
+            q=q,
+            contact=contact.reshape(-1, 4, 3),
+            belief=belief,
+            root=root,
         ),
     )
 
@@ -166,6 +200,14 @@ _IK_STRAGGLERS = 64
 _PASS_DIV = 16
 _SEARCH_MIN = 16
 _IK_MIN = 32
+
+
+# How far a free hand is drawn in towards the body when the pose touches the scene, metres.
+TUCK = 0.06
+
+# The collision test runs on the poses that passed IK: about a quarter of the validated slots.
+_CLEAR_DIV = 4
+_CLEAR_MIN = 16
 
 
 def _capacity(n: int, lo: int) -> int:
@@ -221,12 +263,15 @@ def validate_poses(
     ik_tol: jax.Array,
     ik_damping: jax.Array,
     ik_pace: jax.Array,
+    margin: jax.Array,
     active: jax.Array,
     *,
     n_candidates: int,
     ik_iters: int,
+    collide: bool = True,
 ) -> Validation:
-    """VALIDATEPOSE (Algorithm 3) for B poses placed at their travelled distances.
+    """VALIDATEPOSE (Algorithm 3) for B poses placed at their travelled distances, then (with
+    ``collide``) the body's clearance (afford_jax.collision) of the poses that pass.
 
     pose: (B,) configuration pose ids (valid ids); distance: (B,); active: (B,)
     lanes to validate (others come back invalid at no IK cost).
@@ -310,9 +355,63 @@ def validate_poses(
     pose_of = jnp.repeat(jnp.arange(b), 4)[:, None]
     q_ref = q0.at[pose_of, slot].set(qc_sel, mode="drop")
     found = found.reshape(b, 4)
-    valid = active & jnp.all(~support | found, axis=1)
+    reached = active & jnp.all(~support | found, axis=1)
+    init = (
+        jnp.ones(b, bool),
+        jnp.full(b, jnp.inf, q0.dtype),
+        jnp.full(b, -1, jnp.int32),
+        jnp.full(b, -1, jnp.int32),
+    )
+    if collide:
+        contact_pts = c_sel.reshape(b, 4, 3)
+
+        # Only the poses that passed support and IK: a compacted pass of FK and field lookups.
+        def clear_with(qs):
+            def clear(lane, ok):
+                c = body_clearance(
+                    data.robot, data.spheres, data.pairs, data.field, qs[lane], root[lane],
+                    contact_pts[lane], support[lane], margin,
+                )  # fmt: skip
+                return c.ok | ~ok, c.clearance, c.nearest, c.worst
+
+            return clear
+
+        capacity = bucket(b // _CLEAR_DIV, _CLEAR_MIN)
+        free, clearance, nearest, worst = _map_compact(reached, capacity, clear_with(q_ref), init)
+        # A pose whose body touches the scene gets its free hands drawn in towards the body by
+        # TUCK (IK on each free arm), and is tested again: a hanging hand beside a table.
+        left = jnp.stack([-data.direction[1], data.direction[0], jnp.zeros_like(data.direction[0])])
+        side = jnp.sign((ee_pos[:, :_HANDS] - root_pos[:, None, :]) @ left)  # (B, 2)
+        tuck_goal = ee_pos[:, :_HANDS] - TUCK * side[..., None] * left
+        retry_pose = reached & ~free
+        hand_lanes = retry_pose[:, None] & ~support[:, :_HANDS]  # (B, 2)
+        lanes4 = jnp.zeros((b, 4), bool).at[:, :_HANDS].set(hand_lanes).reshape(-1)
+        goal4 = jnp.zeros((b, 4, 3), ee_pos.dtype).at[:, :_HANDS].set(tuck_goal).reshape(-1, 3)
+        conv_t, qc_t = _map_compact(
+            lanes4,
+            _capacity(b * 4, _IK_MIN),
+            lambda ln, ok: ik(ln, goal4[ln], ok),
+            (jnp.zeros(b * 4, bool), chain_q0),
+        )
+        moved = lanes4 & conv_t
+        slot_t = jnp.where(moved[:, None], data.chains.slot[row], q0.shape[1])
+        q_tuck = q_ref.at[pose_of, slot_t].set(qc_t, mode="drop")
+        redo = retry_pose & jnp.any(moved.reshape(b, 4), axis=1)
+        free2, clear2, near2, worst2 = _map_compact(redo, capacity, clear_with(q_tuck), init)
+        take = redo & free2
+        q_ref = jnp.where(take[:, None], q_tuck, q_ref)
+        free = free | take
+        clearance = jnp.where(take, clear2, clearance)
+        nearest = jnp.where(take, near2, nearest)
+        worst = jnp.where(redo & ~free2, worst2, worst)
+    else:
+        free, clearance, nearest, worst = init
     return Validation(
-        valid=valid,
+        valid=reached & free,
+        collides=reached & ~free,
+        clearance=clearance,
+        nearest=nearest,
+        worst=worst,
         q=q_ref,
         contact=c_sel.reshape(b, 4, 3),
         belief=e_sel.reshape(b, 4),
@@ -320,7 +419,7 @@ def validate_poses(
     )
 
 
-@functools.partial(jax.jit, static_argnames=("n_candidates", "ik_iters"))
+@functools.partial(jax.jit, static_argnames=("n_candidates", "ik_iters", "collide"))
 def expand_kernel(
     data: KernelData,
     history: jax.Array,
@@ -332,9 +431,11 @@ def expand_kernel(
     ik_tol: jax.Array,
     ik_damping: jax.Array,
     ik_pace: jax.Array,
+    margin: jax.Array,
     *,
     n_candidates: int,
     ik_iters: int,
+    collide: bool = True,
 ) -> tuple[jax.Array, jax.Array]:
     """EXPANDPATH (Algorithm 2) for a frontier of K paths, packed (:func:`unpack` reads it).
 
@@ -363,9 +464,11 @@ def expand_kernel(
         ik_tol,
         ik_damping,
         ik_pace,
+        margin,
         checked.reshape(-1),
         n_candidates=n_candidates,
         ik_iters=ik_iters,
+        collide=collide,
     )
     logp = jnp.take_along_axis(score_next(data.tables, history), pose, axis=1)  # (K, S)
     return _pack(

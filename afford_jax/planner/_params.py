@@ -12,9 +12,11 @@ class PlannerParams:
     """Parameters of Algorithms 1-3.
 
     Traced in the expansion kernel (a sweep over them does not recompile):
-    ``max_cand_dist``, ``ik_tol``, ``ik_damping``, ``ik_pace``.
-    Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, caps. Static (shape the
-    kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
+    ``max_cand_dist``, ``ik_tol``, ``ik_damping``, ``ik_pace``, ``collision_margin`` (its sign
+    is static: a negative margin compiles the kernel without the collision test).
+    Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, ``stall_iterations``, caps.
+    Static (shape the kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
+    Perception: ``lam``, ``field_cell``.
     """
 
     prune_thresh: float = 0.3
@@ -47,6 +49,14 @@ class PlannerParams:
     """Frontier mode: the paths of a frontier are split into up to this many kernel calls that
     run at once, one per thread, at least 8 paths each (0: one per CPU core; 1: one call). The
     plan does not depend on it; a sweep that plans cells side by side sets it to 1."""
+    collision_margin: float = 0.02
+    """Every validated pose keeps its body this far from the scene, metres (see
+    afford_jax.collision); negative: no collision test."""
+    field_cell: float = 0.03
+    """Cell of the scene's distance field, metres (perception)."""
+    stall_iterations: int = 3000
+    """The search ends as blocked when this many iterations pass without a pose farther
+    along the path than the farthest so far."""
     successors: str = "observed"
     """Successor poses of a path: "observed" (bigrams seen in training) or "all" poses."""
     max_iterations: int = 20_000
@@ -70,6 +80,10 @@ class PlannerParams:
             "ik_iters": isinstance(self.ik_iters, int) and self.ik_iters >= 1,
             "ik_pace": self.ik_pace >= 0 and math.isfinite(self.ik_pace),
             "threads": isinstance(self.threads, int) and self.threads >= 0,
+            "collision_margin": math.isfinite(self.collision_margin),
+            "field_cell": 0.005 <= self.field_cell <= 0.2,
+            "stall_iterations": isinstance(self.stall_iterations, int)
+            and self.stall_iterations >= 1,
             "successors": self.successors in ("observed", "all"),
             "max_iterations": self.max_iterations >= 1,
             "max_heap": self.max_heap >= 1,

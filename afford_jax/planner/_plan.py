@@ -38,6 +38,11 @@ class PlanPose:
     joints: list[float]
     contacts: dict[str, tuple[list[float], float]]
     """End effector -> (support position, belief)."""
+    clearance: float | None = None
+    """Smallest distance of the body (hands and feet in contact apart) to the scene, metres
+    (None: the collision test was off)."""
+    clearance_link: str | None = None
+    """Link of the sphere that has ``clearance``."""
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -49,6 +54,8 @@ class PlanPose:
             "contacts": {
                 ee: {"position": pos, "belief": b} for ee, (pos, b) in self.contacts.items()
             },
+            "clearance": self.clearance,
+            "clearance_link": self.clearance_link,
         }
 
 

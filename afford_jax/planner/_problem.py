@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from afford_jax.affordance import GridIndex, SupportCloud, build_index, support_affordances
+from afford_jax.collision import DistanceField, build_distance_field, isolated_points
 from afford_jax.ngram import NgramModel, NgramTables, read_arpa
 from afford_jax.posemodel import (
     PoseVocabulary,
@@ -41,7 +42,15 @@ class Environment:
     lam: float
     """Threshold the support clouds were filtered with."""
     stats: dict
-    """Table I columns of the scene: affordance_s, sampling_size, point_cloud_s, index_s, support_points."""
+    """Table I columns of the scene: affordance_s, sampling_size, point_cloud_s, index_s,
+    support_points; the distance field's field_s, field_mb, field_cell."""
+    distance: DistanceField = field(repr=False)
+    """Distances to the scene points (channel 0) and to the points off horizontal support
+    surfaces (channel 1), for the body's collision test."""
+    field_points: np.ndarray = field(repr=False)
+    """The scene points the field was built from (outliers removed). Shape: (M, 3)."""
+    field_off_support: np.ndarray = field(repr=False)
+    """Which of ``field_points`` lie off horizontal support surfaces. Shape: (M,)."""
 
 
 def perceive(
@@ -52,8 +61,10 @@ def perceive(
     cell_size: float = 0.25,
     seed: int = 0,
     primitives: list[Primitive] | None = None,
+    field_cell: float = 0.03,
 ) -> Environment:
-    """Primitives, support affordances for hands and feet, and their grid indices."""
+    """Primitives, support affordances for hands and feet, their grid indices, and the scene's
+    distance field (cell ``field_cell``) over the body's height band above the floor."""
     points = np.asarray(points, dtype=np.float64)
     t0 = time.perf_counter()
     prims = extract_primitives(points, seed=seed) if primitives is None else primitives
@@ -66,6 +77,19 @@ def perceive(
     hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size, bucket=True)
     foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size, bucket=True)
     index_s = time.perf_counter() - t0
+    floor_z = float(floor.centroid[2])
+    support = _on_support_surfaces(points, prims)
+    t0 = time.perf_counter()
+    keep = ~isolated_points(points)  # outliers: stray points would block the body anywhere
+    dfield, fstats = build_distance_field(
+        points[keep],
+        cell=field_cell,
+        z_range=(floor_z - _FIELD_BELOW, floor_z + _FIELD_ABOVE),
+        subsets=[np.ones(int(keep.sum()), bool), ~support[keep]],
+        outliers=False,
+    )
+    fstats["field_s"] = time.perf_counter() - t0
+    fstats["outliers_dropped"] = int(len(points) - keep.sum())
     stats = {
         "primitive_s": extraction_s,
         "primitives": len(prims),
@@ -74,19 +98,63 @@ def perceive(
         "point_cloud_s": hand.stats["point_cloud_s"] + foot.stats["point_cloud_s"],
         "support_points": int(len(hand.points) + len(foot.points)),
         "index_s": index_s,
+        "field_s": fstats["field_s"],
+        "field_mb": fstats["field_mb"],
+        "field_cell": fstats["cell"],
+        "field_outliers": fstats["outliers_dropped"],
     }
     return Environment(
         name=name,
         points=points,
         primitives=prims,
-        floor_z=float(floor.centroid[2]),
+        floor_z=floor_z,
         hand=hand,
         foot=foot,
         hand_index=hand_index,
         foot_index=foot_index,
         lam=lam,
         stats=stats,
+        distance=dfield,
+        field_points=points[keep],
+        field_off_support=~support[keep],
     )
+
+
+# The distance field covers the body's height band: from a little below the floor (steps
+# down) to above the head of a standing humanoid.
+_FIELD_BELOW = 0.3
+_FIELD_ABOVE = 2.3
+# Support surfaces: inliers of primitives within this angle of horizontal, with their rims: the
+# points within _RIM of an inlier and no more than _NOISE above it (a table top's edge faces,
+# where a hand that leans near the edge touches the top it leans on, and the sensor's noise
+# around the plane that the plane fit left out).
+_SUPPORT_DEG = 15.0
+_RIM = 0.04
+_NOISE = 0.015
+
+
+def _on_support_surfaces(points: np.ndarray, prims: list[Primitive]) -> np.ndarray:
+    """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim.
+
+    Shape: (N,)."""
+    from scipy.spatial import cKDTree
+
+    inlier = np.zeros(len(points), bool)
+    cos_h = np.cos(np.radians(_SUPPORT_DEG))
+    for p in prims:
+        if p.inliers is not None and abs(float(p.normal[2])) >= cos_h:
+            inlier[np.asarray(p.inliers)] = True
+    if not inlier.any():
+        return inlier
+    top = points[inlier]
+    rest = np.flatnonzero(~inlier)
+    d, i = cKDTree(top).query(points[rest], distance_upper_bound=_RIM, workers=-1)
+    near = np.isfinite(d)
+    rim = near.copy()
+    rim[near] = points[rest[near], 2] <= top[i[near], 2] + _NOISE
+    out = inlier.copy()
+    out[rest[rim]] = True
+    return out
 
 
 @dataclass(frozen=True)

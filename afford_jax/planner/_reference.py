@@ -10,7 +10,9 @@ mode of :func:`afford_jax.planner.plan_path` and the baseline of its speed-up.
 
 Like the kernel, it ranks every support point within ``maxCandDist`` by
 E + (1 - dist / maxCandDist) and tries IK on the best ``max_candidates`` (the
-kernel's static capacity) in that order.
+kernel's static capacity) in that order. A pose that passes is then checked for
+collisions with the same spheres and rules as the kernel, in float64 with exact
+distances to the scene points (``afford_jax.collision.reference_clearance``).
 """
 
 from __future__ import annotations
@@ -22,19 +24,22 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
+from afford_jax.collision import field_distances, reference_clearance
+from afford_jax.planner._kernel import TUCK
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
-from afford_jax.planner._search import heap_key
+from afford_jax.planner._search import _pose_spheres, heap_key
 from afford_jax.robot import EE_NAMES
 
 
 class _Path:
-    __slots__ = ("poses", "distance", "logp", "run", "q", "contacts", "beliefs", "roots")
+    __slots__ = ("poses", "distance", "logp", "run", "q", "contacts", "beliefs", "roots", "clear")
 
-    def __init__(self, poses, distance, logp, run, q, contacts, beliefs, roots):
+    def __init__(self, poses, distance, logp, run, q, contacts, beliefs, roots, clear):
         self.poses, self.distance, self.logp, self.run = poses, distance, logp, run
         self.q, self.contacts, self.beliefs, self.roots = q, contacts, beliefs, roots
+        self.clear = clear  # per pose: (clearance, sphere) or None
 
 
 class ReferencePlanner:
@@ -47,6 +52,12 @@ class ReferencePlanner:
         self.names = model.names
         self.trans = np.asarray(model.translation.table, np.float32)
         self.validations = 0
+        self.collide = self.params.collision_margin >= 0
+        if self.collide:
+            self.spheres = _pose_spheres(model)
+            # The kernel's distance field, read in float64: the same verdicts, so the same plan.
+            self.scene = field_distances(env.distance)
+        self.collision_checks = self.collision_rejected = 0
 
     # -- Algorithm 3 -------------------------------------------------------------------------
     def validate_pose(self, pose: int, distance: float, task: Task):
@@ -102,7 +113,51 @@ class ReferencePlanner:
                     break
             else:
                 return None  # no joint angles found
-        return q, contacts, beliefs, root
+        clear = None
+        if self.collide:
+            self.collision_checks += 1
+            in_contact = np.asarray(vocab.support[pose], bool)
+            contact = np.zeros((4, 3))
+            for e, ee in enumerate(EE_NAMES):
+                if ee in contacts:
+                    contact[e] = contacts[ee]
+            ok, body, nearest, _ = reference_clearance(
+                robot, self.spheres, self.scene, q, root, contact, in_contact,
+                p.collision_margin,
+            )  # fmt: skip
+            if not ok:  # draw the free hands in towards the body, as the kernel does
+                tucked = self._tuck(q, root, ee_pos, in_contact, task)
+                if tucked is not None:
+                    ok, body, nearest, _ = reference_clearance(
+                        robot, self.spheres, self.scene, tucked, root, contact, in_contact,
+                        p.collision_margin,
+                    )  # fmt: skip
+                    q = tucked if ok else q
+            if not ok:
+                self.collision_rejected += 1
+                return None  # the body collides
+            clear = (body, nearest)
+        return q, contacts, beliefs, root, clear
+
+    def _tuck(self, q, root, ee_pos, in_contact, task):
+        """``q`` with each free hand moved ``TUCK`` towards the body by IK (None: none moved)."""
+        robot, p = self.model.robot, self.params
+        left = np.array([-task.direction[1], task.direction[0], 0.0])
+        out, moved = q.copy(), False
+        for e in range(2):
+            if in_contact[e]:
+                continue
+            side = np.sign(float((ee_pos[e] - root[:3]) @ left))
+            target = ee_pos[e] - TUCK * side * left
+            res = robot.ik(
+                q[None], [EE_NAMES[e]], target[None], root[None],
+                tol=p.ik_tol, damping=p.ik_damping, pace=p.ik_pace, max_iters=p.ik_iters,
+            )  # fmt: skip
+            if bool(res.converged[0]):
+                limb = robot.limb_joints[EE_NAMES[e]]
+                out[limb] = np.asarray(res.q[0], np.float32)[limb]
+                moved = True
+        return out if moved else None
 
     # -- Algorithm 2 -------------------------------------------------------------------------
     def expand_path(self, path: _Path, task: Task) -> list[_Path]:
@@ -122,7 +177,7 @@ class ReferencePlanner:
             checked = self.validate_pose(cp, float(np.float32(distance)), task)
             if checked is None:
                 continue
-            q, contacts, beliefs, root = checked
+            q, contacts, beliefs, root, clear = checked
             context = ["<s>"] + [self.names[i] for i in path.poses]
             logp = path.logp + model.ngram.logprob(
                 context[-(model.tables.order - 1) :], self.names[cp]
@@ -137,6 +192,7 @@ class ReferencePlanner:
                     path.contacts + [contacts],
                     path.beliefs + [beliefs],
                     path.roots + [root],
+                    path.clear + [clear],
                 )
             )
         return out
@@ -153,6 +209,8 @@ class ReferencePlanner:
         def done(found, reason, path):
             stats["planning_s"] = time.perf_counter() - t0
             stats["validations"] = self.validations
+            stats["collision_checks"] = self.collision_checks
+            stats["collision_rejected"] = self.collision_rejected
             return Plan(
                 task=task,
                 env_name=self.env.name,
@@ -168,22 +226,27 @@ class ReferencePlanner:
         start = self.validate_pose(model.start_id, 0.0, task)
         if start is None:
             return done(False, "start pose LFRF_1 has no reachable support for both feet", None)
-        q, contacts, beliefs, root = start
+        q, contacts, beliefs, root, clear = start
         lp0 = model.ngram.logprob(["<s>"], self.names[model.start_id])
         seq = 0
         heap = [
             (
                 heap_key(lp0),
                 seq,
-                _Path([model.start_id], 0.0, lp0, (0, 0), [q], [contacts], [beliefs], [root]),
+                _Path(
+                    [model.start_id], 0.0, lp0, (0, 0), [q], [contacts], [beliefs], [root], [clear]
+                ),
             )
         ]
         i = 0
+        far, far_i = 0.0, 0  # farthest path distance so far, and the iteration that reached it
         while True:
             if not heap:
                 return done(False, "search space exhausted", None)
             if i >= p.max_iterations:
                 return done(False, f"iteration cap reached ({p.max_iterations})", None)
+            if i - far_i >= p.stall_iterations:
+                return done(False, f"no progress in {p.stall_iterations} iterations", None)
             i += 1
             stats["iterations"] = i
             _, _, best = heapq.heappop(heap)
@@ -198,6 +261,8 @@ class ReferencePlanner:
             ):
                 return done(True, None, best)
             for new in self.expand_path(best, task):
+                if new.distance > far + 1e-9:
+                    far, far_i = new.distance, i
                 seq += 1
                 heapq.heappush(heap, (heap_key(new.logp), seq, new))
 
@@ -220,6 +285,10 @@ class ReferencePlanner:
                         ee: (path.contacts[j][ee].tolist(), path.beliefs[j][ee])
                         for ee in path.contacts[j]
                     },
+                    clearance=None if path.clear[j] is None else path.clear[j][0],
+                    clearance_link=(
+                        None if path.clear[j] is None else self.spheres.link_names[path.clear[j][1]]
+                    ),
                 )
             )
         return out

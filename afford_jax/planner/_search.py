@@ -19,9 +19,11 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import jax_dataclasses as jdc
 import numpy as np
 
 from afford_jax._identity_cache import derived
+from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
 from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
@@ -104,6 +106,8 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     )
     chains, contact = _pose_chains(model.robot.arrays, vocab.q)
     return {
+        "spheres": _pose_spheres(model),
+        "pairs": pair_blocks(_pose_spheres(model)),
         "robot": model.robot.arrays,
         "chains": chains,
         "contact_local": contact.reshape(p, 4, 3),
@@ -119,6 +123,39 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     }
 
 
+# Self-collision pairs closer than this in a configuration pose of the vocabulary are left out:
+# IK moves a contact limb by a few centimetres, and a pair that nearly touches in a pose the
+# demonstrations hold (a thigh beside the pelvis) is in contact by design, not by accident.
+_PAIR_SLACK = 0.03
+# Pairs farther apart than this in every configuration pose are not checked either: IK moves
+# only the limbs in contact, each towards a support point within max_cand_dist (0.25 m by
+# default) of where the pose holds it, so such a pair cannot close. A planner run with a much
+# larger max_cand_dist should raise it.
+SELF_REACH = 0.35
+
+
+def _pose_spheres(model: PoseModel):
+    """The robot's spheres and its self-collision pairs, less those within ``_PAIR_SLACK`` of
+    each other in a configuration pose of the vocabulary (collision-free by definition) and
+    those farther apart than ``SELF_REACH`` in all of them."""
+
+    def build():
+        spheres = robot_spheres(model.robot)
+        q = np.asarray(model.vocab.q, np.float64)
+        grown = jdc.replace(spheres, radius=spheres.radius + _PAIR_SLACK / 2)
+        kept = drop_overlapping_pairs(model.robot.arrays, grown, q)
+        # Pairs that overlap in some pose once grown by SELF_REACH are the ones that can close.
+        far = jdc.replace(kept, radius=spheres.radius + SELF_REACH / 2)
+        near = np.asarray(kept.pairs)
+        loose = {
+            tuple(p) for p in np.asarray(drop_overlapping_pairs(model.robot.arrays, far, q).pairs)
+        }
+        pairs = np.array([p for p in near if tuple(p) not in loose], np.int32).reshape(-1, 2)
+        return jdc.replace(spheres, pairs=jnp.asarray(pairs))
+
+    return derived(model, "spheres", build)
+
+
 def kernel_data(
     env: Environment, model: PoseModel, task: Task, params: PlannerParams
 ) -> KernelData:
@@ -126,6 +163,7 @@ def kernel_data(
     root7 = model.robot.root_pose(np.zeros(3), task.heading)
     return KernelData(
         **_model_arrays(model, params.successors),
+        field=env.distance,
         hand_index=env.hand_index,
         foot_index=env.foot_index,
         start=_f32(task.start),
@@ -166,8 +204,11 @@ class _Nodes:
     contact: list[np.ndarray]
     belief: list[np.ndarray]
     root: list[np.ndarray]
+    clearance: list[tuple[float, int] | None]
 
-    def add(self, parent, pose, distance, logp, run, history, q, contact, belief, root) -> int:
+    def add(
+        self, parent, pose, distance, logp, run, history, q, contact, belief, root, clearance
+    ) -> int:
         self.parent.append(parent)
         self.pose.append(pose)
         self.distance.append(distance)
@@ -178,6 +219,7 @@ class _Nodes:
         self.contact.append(contact)
         self.belief.append(belief)
         self.root.append(root)
+        self.clearance.append(clearance)
         return len(self.pose) - 1
 
 
@@ -223,15 +265,35 @@ def plan_path(
     order = model.tables.order
     n_hist = order - 1
     bos = len(model.names)  # token id of <s> in the tables
-    statics = {"n_candidates": params.max_candidates, "ik_iters": params.ik_iters}
+    collide = params.collision_margin >= 0
+    statics = {
+        "n_candidates": params.max_candidates,
+        "ik_iters": params.ik_iters,
+        "collide": collide,
+    }
     scal = lambda v: jnp.float32(v)  # noqa: E731
     traced = tuple(
-        scal(v) for v in (params.max_cand_dist, params.ik_tol, params.ik_damping, params.ik_pace)
+        scal(v)
+        for v in (
+            params.max_cand_dist,
+            params.ik_tol,
+            params.ik_damping,
+            params.ik_pace,
+            max(params.collision_margin, 0.0),
+        )
     )
     stats = dict(env.stats)
     stats.update(
-        iterations=0, validations=0, kernel_calls=0, expansions=0, expanded_ahead=0, compile_s=0.0
+        iterations=0,
+        validations=0,
+        kernel_calls=0,
+        expansions=0,
+        expanded_ahead=0,
+        compile_s=0.0,
+        collision_checks=0,
+        collision_rejected=0,
     )
+    progress = _Progress()
 
     def finish(
         found: bool,
@@ -246,8 +308,11 @@ def plan_path(
         stats["expansion_ms_mean"] = 1e3 * kernel_s / max(stats["expansions"], 1)
         stats["host_ms_per_iter"] = 1e3 * host_s / max(stats["iterations"], 1)
         stats["validations_per_s"] = stats["validations"] / kernel_s if kernel_s > 0 else 0.0
-        poses = _trace(nodes, node, model) if node is not None else []
+        stats["collision_links"] = progress.by_link(data.spheres)
+        poses = _trace(nodes, node, model, data.spheres) if node is not None else []
         logp = nodes.logp[node] if node is not None else None
+        if not found and nodes is not None and reason is not None:
+            reason = progress.explain(reason, env, model, data.spheres, task)
         return Plan(
             task=task,
             env_name=env.name,
@@ -268,8 +333,10 @@ def plan_path(
             None,
         )
     # Node 0 is the empty path (<s>); its expansion validates the start pose.
-    nodes = _Nodes([], [], [], [], [], [], [], [], [], [])
-    nodes.add(-1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None)
+    nodes = _Nodes([], [], [], [], [], [], [], [], [], [], [])
+    nodes.add(
+        -1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None, None
+    )
     heap: list[tuple[float, int]] = [(0.0, 0)]
     k = params.frontier
     trans = np.asarray(
@@ -292,6 +359,11 @@ def plan_path(
     while True:
         t_host = time.perf_counter()
         reason = _stop_reason(heap, stats["iterations"], params, time.perf_counter() - t_begin)
+        if reason is None and stats["iterations"] - progress.iteration >= params.stall_iterations:
+            reason = (
+                f"no progress along the path in {params.stall_iterations} iterations "
+                "(stall_iterations)"
+            )
         if reason is not None:
             return finish(False, reason, None, nodes, kernel_s, host_s)
         frontier = [heapq.heappop(heap)[1] for _ in range(min(k, len(heap)))]
@@ -337,7 +409,27 @@ def plan_path(
                 (lanes if nid in now else ahead)[nid] = (exs[j // width], j % width)
         for parent in frontier:
             ex, j = lanes[parent]
+            s = ex.pose.shape[1]
+            val = ex.validation
+            row = slice(j * s, (j + 1) * s)
             if parent == 0:
+                if val.collides[j * s]:
+                    return finish(
+                        False,
+                        "start pose LFRF_1 collides with the scene: "
+                        + _collision_text(
+                            env,
+                            model,
+                            data.spheres,
+                            val.q[j * s],
+                            val.root[j * s],
+                            int(val.worst[j * s]),
+                        ),  # fmt: skip
+                        None,
+                        None,
+                        kernel_s,
+                        host_s,
+                    )
                 if not ex.valid[j, 0]:
                     return finish(
                         False,
@@ -351,8 +443,14 @@ def plan_path(
                     )
             else:
                 stats["validations"] += int(ex.checked[j].sum())
-            s = ex.pose.shape[1]
-            val = ex.validation
+                collided = val.collides[row]
+                stats["collision_rejected"] += int(collided.sum())
+                stats["collision_checks"] += int(collided.sum() + ex.valid[j].sum())
+                for si in np.nonzero(collided)[0]:
+                    progress.rejected(
+                        float(ex.distance[j, si]), int(ex.pose[j, si]), val.q[j * s + si],
+                        val.root[j * s + si], int(val.worst[j * s + si]),
+                    )  # fmt: skip
             for si in np.nonzero(ex.valid[j])[0]:
                 pose = int(ex.pose[j, si])
                 flat = j * s + si
@@ -369,7 +467,9 @@ def plan_path(
                     val.contact[flat],
                     val.belief[flat],
                     val.root[flat],
+                    (float(val.clearance[flat]), int(val.nearest[flat])),
                 )
+                progress.reached(nodes.distance[nid], stats["iterations"])
                 heapq.heappush(heap, (heap_key(logp), nid))
         host_s += time.perf_counter() - t_host
 
@@ -441,7 +541,7 @@ def _next_best(heap: list, n: int, ahead: dict, nodes: _Nodes, goal: float, star
     return out
 
 
-def _trace(nodes: _Nodes, node: int, model: PoseModel) -> list[PlanPose]:
+def _trace(nodes: _Nodes, node: int, model: PoseModel, spheres) -> list[PlanPose]:
     chain = []
     while node > 0:  # node 0 is the empty path
         chain.append(node)
@@ -455,6 +555,7 @@ def _trace(nodes: _Nodes, node: int, model: PoseModel) -> list[PlanPose]:
             for e, ee in enumerate(EE_NAMES)
             if model.vocab.support[pose, e]
         }
+        clear, sphere = nodes.clearance[nid]
         out.append(
             PlanPose(
                 name=model.names[pose],
@@ -463,6 +564,78 @@ def _trace(nodes: _Nodes, node: int, model: PoseModel) -> list[PlanPose]:
                 root=np.asarray(nodes.root[nid], float).tolist(),
                 joints=np.asarray(nodes.q[nid], float).tolist(),
                 contacts=contacts,
+                clearance=clear if sphere >= 0 and math.isfinite(clear) else None,
+                clearance_link=spheres.link_names[sphere] if sphere >= 0 else None,
             )
         )
     return out
+
+
+class _Progress:
+    """How far the search got along the path, and the farthest pose the collision test refused."""
+
+    def __init__(self):
+        self.distance = 0.0  # farthest valid pose
+        self.iteration = 0  # when it was reached
+        self.blocked: tuple | None = None  # (distance, pose, q, root, sphere) farthest refused
+        self.spheres: dict[int, int] = {}  # refused poses by the sphere that failed most
+
+    def reached(self, distance: float, iteration: int) -> None:
+        if distance > self.distance + 1e-9:
+            self.distance, self.iteration = distance, iteration
+
+    def rejected(self, distance, pose, q, root, sphere) -> None:
+        self.spheres[sphere] = self.spheres.get(sphere, 0) + 1
+        if self.blocked is None or distance > self.blocked[0]:
+            self.blocked = (distance, pose, q.copy(), root.copy(), sphere)
+
+    def by_link(self, spheres, top: int = 5) -> dict[str, int]:
+        """The links whose spheres refused the most poses, most first."""
+        count: dict[str, int] = {}
+        for s, n in self.spheres.items():
+            count[spheres.link_names[s]] = count.get(spheres.link_names[s], 0) + n
+        return dict(sorted(count.items(), key=lambda kv: -kv[1])[:top])
+
+    def explain(self, reason: str, env, model, spheres, task) -> str:
+        """``reason`` with where progress stopped and, when collisions stopped it, what blocked."""
+        out = f"{reason}; the farthest valid pose is {self.distance:.2f} m along the path"
+        if self.blocked is not None and self.blocked[0] > self.distance - 0.05:
+            d, pose, q, root, sphere = self.blocked
+            out += f"; blocked at {d:.2f} m: pose {model.names[pose]} collides, " + _collision_text(
+                env, model, spheres, q, root, sphere
+            )
+        return out
+
+
+def _collision_text(env, model, spheres, q, root, sphere: int) -> str:
+    """Which link hits the scene (or the body) and the nearest scene points, for a reason."""
+    from afford_jax.collision import sphere_centers_np
+
+    centers = sphere_centers_np(model.robot, spheres, q, root)
+    c, r = centers[sphere], float(spheres.radius[sphere])
+    link = spheres.link_names[sphere]
+    pairs = np.asarray(spheres.pairs)
+    radius = np.asarray(spheres.radius, np.float64)
+    if len(pairs):
+        gap = np.linalg.norm(centers[pairs[:, 0]] - centers[pairs[:, 1]], axis=1) - (
+            radius[pairs[:, 0]] + radius[pairs[:, 1]]
+        )
+        mine = np.flatnonzero((pairs[:, 0] == sphere) & (gap < 0))
+        if len(mine):
+            other = spheres.link_names[pairs[mine[np.argmin(gap[mine])], 1]]
+            return f"self-collision of link {link} with link {other} ({gap[mine].min():+.3f} m)"
+    pts = env.field_points
+    if len(pts) == 0:
+        return f"link {link}"
+    d, i = derived(env, "field_tree", lambda: _tree(pts)).query(c, k=3)
+    near = "; ".join(f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})" for p in pts[np.atleast_1d(i)])
+    return (
+        f"link {link} (sphere r={r:.3f} m at ({c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f})) is "
+        f"{float(np.min(d)) - r:+.3f} m from the nearest scene points {near}"
+    )
+
+
+def _tree(points):
+    from scipy.spatial import cKDTree
+
+    return cKDTree(points)
