@@ -100,3 +100,83 @@ def test_figures_write_png_and_html(tmp_path):
     assert (tmp_path / "v.html").stat().st_size > 0
     with pytest.raises(ValueError, match="no primitives"):
         plot_primitives([])
+
+
+# Files that cannot be read completely are errors naming the file (issue 22, item 1).
+
+
+def test_truncated_binary_ply_is_an_error(tmp_path, cloud):
+    p = save_cloud(tmp_path / "c.ply", cloud)
+    data = p.read_bytes()
+    cut = tmp_path / "half.ply"
+    cut.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ValueError, match=r"half\.ply.*truncated.*500 vertex"):
+        load_cloud(cut)
+
+
+def test_ply_header_promising_more_vertices_is_an_error(tmp_path, cloud):
+    data = save_cloud(tmp_path / "c.ply", cloud).read_bytes()
+    lying = tmp_path / "lying.ply"
+    lying.write_bytes(data.replace(b"element vertex 500", b"element vertex 900", 1))
+    with pytest.raises(ValueError, match=r"lying\.ply.*truncated.*900"):
+        load_cloud(lying)
+    fewer = tmp_path / "fewer.ply"
+    fewer.write_bytes(data.replace(b"element vertex 500", b"element vertex 100", 1))
+    with pytest.raises(ValueError, match=r"fewer\.ply.*more than its header"):
+        load_cloud(fewer)
+
+
+def test_ascii_ply_nan_rows_dropped_and_counted_and_short_file_refused(tmp_path, cloud):
+    bad = cloud.copy()
+    bad[[3, 10, 42], [0, 1, 2]] = [np.nan, np.inf, -np.inf]
+    p = tmp_path / "nan.ply"
+    header = "ply\nformat ascii 1.0\nelement vertex 500\n"
+    header += "property float x\nproperty float y\nproperty float z\nend_header"
+    np.savetxt(p, bad, fmt="%.7f", header=header, comments="")
+    assert b"nan" in p.read_bytes()
+    got, info = load_cloud(p, return_info=True)
+    assert info.n_read == 500 and info.n_dropped == 3
+    np.testing.assert_allclose(got, np.delete(cloud, [3, 10, 42], axis=0), atol=1e-5)
+    lines = p.read_text().splitlines()
+    short = tmp_path / "short.ply"
+    short.write_text("\n".join(lines[:-100]) + "\n")
+    with pytest.raises(ValueError, match=r"short\.ply.*truncated.*500 vertices"):
+        load_cloud(short)
+    garbled = tmp_path / "garbled.ply"
+    garbled.write_text("\n".join([*lines[:20], "1.0 2.0", *lines[21:]]) + "\n")
+    with pytest.raises(ValueError, match=r"garbled\.ply.*vertex line"):
+        load_cloud(garbled)
+
+
+def test_messages_name_what_is_wrong(tmp_path, cloud):
+    (tmp_path / "adir.ply").mkdir()
+    with pytest.raises(ValueError, match="is a folder"):
+        load_cloud(tmp_path / "adir.ply")
+    np.save(tmp_path / "x.npy", cloud)
+    (tmp_path / "x.ply").write_bytes((tmp_path / "x.npy").read_bytes())
+    with pytest.raises(ValueError, match=r"NumPy \.npy file.*rename it to end in '\.npy'"):
+        load_cloud(tmp_path / "x.ply")
+    save_cloud(tmp_path / "y.ply", cloud)
+    (tmp_path / "y.npy").write_bytes((tmp_path / "y.ply").read_bytes())
+    with pytest.raises(ValueError, match=r"PLY file.*rename it to end in '\.ply'"):
+        load_cloud(tmp_path / "y.npy")
+    np.save(tmp_path / "obj.npy", np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    with pytest.raises(ValueError, match="Python objects"):
+        load_cloud(tmp_path / "obj.npy")
+    np.save(tmp_path / "flat_empty.npy", np.zeros(0))
+    with pytest.raises(ValueError, match="empty"):
+        load_cloud(tmp_path / "flat_empty.npy")
+
+
+def test_scene_limits_refuse_a_cloud_in_centimetres():
+    from afford_jax.scene import check_cloud_limits
+
+    rng = np.random.default_rng(0)
+    room = np.c_[rng.uniform(0, 5, (20000, 2)), np.zeros(20000)]  # a 5 m floor, ~3.5 cm apart
+    check_cloud_limits(room)
+    with pytest.raises(ValueError, match=r"500 x 500 x 0 units.*centimetres"):
+        check_cloud_limits(np.round(room * 100).astype(np.int64), "cm.npy")
+    with pytest.raises(ValueError, match="kilometres"):
+        check_cloud_limits(room / 1000)
+    with pytest.raises(ValueError, match="apart"):
+        check_cloud_limits(room[:50])

@@ -8,7 +8,13 @@ from afford_jax.scene._capture import (
     scenario_views,
     voxel_down_sample,
 )
-from afford_jax.scene._cloud_io import CLOUD_SUFFIXES, CloudInfo, load_cloud, save_cloud
+from afford_jax.scene._cloud_io import (
+    CLOUD_SUFFIXES,
+    CloudInfo,
+    check_cloud_limits,
+    load_cloud,
+    save_cloud,
+)
 from afford_jax.scene._extract import (
     cloud_spacing,
     extract_primitives,
@@ -53,6 +59,7 @@ __all__ = [
     "build_scene_mesh",
     "capture",
     "capture_views",
+    "check_cloud_limits",
     "cloud_spacing",
     "extract_primitives",
     "find_floor",
