@@ -195,3 +195,42 @@ def test_ramps_and_boxes_any_heading_and_floor(tmp_path):
     assert parts["floor"].bounds[1][2] == pytest.approx(0.4)
     with pytest.raises(ValueError, match="ramps.0.slope_deg"):
         parse_scenario({**d, "ramps": [{**d["ramps"][0], "slope_deg": 95.0}]})
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (lambda d: d.update(distances=[]), "distances"),
+        (lambda d: d.update(distances=[float("inf")]), "distances.0"),
+        (lambda d: d.update(heading_deg=float("inf")), "heading_deg"),
+        (lambda d: d.update(heading_deg=float("nan")), "heading_deg"),
+        (lambda d: d.update(start=[float("nan"), 0.0]), "start.0"),
+        (lambda d: d["tables"][0].update(height=float("inf")), "tables.0.height"),
+        (lambda d: d["hallway"].update(length=1e6), "hallway.length"),
+        (lambda d: d["sensor"].update(width=100_000), "sensor"),
+    ],
+)
+def test_non_finite_and_oversized_fields_name_the_field(tmp_path, edit, field):
+    data = load_scenario("scenario_2").model_dump(mode="json")
+    edit(data)
+    p = tmp_path / "edited.yaml"
+    p.write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=rf"edited\.yaml.*field '{field}'"):
+        load_scenario(p)
+
+
+def test_scene_size_is_limited_before_parsing(tmp_path):
+    from afford_jax.scene._scenario import MAX_SCENARIO_BYTES, MAX_SCENE_OBJECTS
+
+    data = load_scenario("scenario_2").model_dump(mode="json")
+    table = data["tables"][0]
+    data["tables"] = [dict(table, name=f"t{i}") for i in range(MAX_SCENE_OBJECTS + 1)]
+    with pytest.raises(ValueError, match=f"at most {MAX_SCENE_OBJECTS}"):
+        parse_scenario(data, "many")
+    p = tmp_path / "huge.yaml"
+    p.write_text("# padding\n" * (MAX_SCENARIO_BYTES // 10 + 1) + yaml.safe_dump(data))
+    with pytest.raises(ValueError, match=r"huge\.yaml.*bytes; at most"):
+        load_scenario(p)
+    (tmp_path / "dir.yaml").mkdir()
+    with pytest.raises(ValueError, match="is a folder"):
+        load_scenario(tmp_path / "dir.yaml")

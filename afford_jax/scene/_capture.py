@@ -29,6 +29,10 @@ class View:
     """Columns are the camera x (right), y (down) and z (forward) axes in the world frame. Shape: (3, 3)."""
 
 
+_PROGRESS_VIEWS = 60
+"""Captures of more views than this show a progress bar (the shipped scenarios have 17-21)."""
+
+
 def look_view(origin, yaw_deg: float, pitch_down_deg: float) -> View:
     """A view at ``origin`` looking along ``yaw_deg`` (from +x), pitched down by ``pitch_down_deg``."""
     y, p = math.radians(yaw_deg), math.radians(pitch_down_deg)
@@ -147,6 +151,10 @@ def capture_views(
     scene = _raycasting_scene(scenario)
     rng = np.random.default_rng(seed)
     clouds = []
+    if len(views) > _PROGRESS_VIEWS:  # a long capture shows its progress
+        from tqdm import tqdm
+
+        views = tqdm(views, desc=f"capture {scenario.name}", unit="view", leave=False)
     for view in views:
         dirs = _rays(view, s)
         # Depth z is measured along the optical axis, range t along the ray: z = t * cos(off-axis angle).

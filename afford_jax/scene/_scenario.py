@@ -5,6 +5,11 @@ every angle in degrees, the world frame is z up with the floor at
 ``floor_z``. Canonical files live in ``afford_jax/scenarios/`` (package data);
 the repository's ``scenarios/`` folder holds identical copies for browsing,
 and a test checks that the two agree.
+
+Every number must be finite (``.inf`` and ``.nan`` are refused). Limits on a scene's size,
+checked before anything is built: a file of at most :data:`MAX_SCENARIO_BYTES`, at most :data:`MAX_SCENE_OBJECTS` tables, ramps and boxes
+together, a hallway at most :data:`MAX_HALLWAY_M` long and wide, path distances of at most
+:data:`MAX_DISTANCE_M`, and a sensor image of at most :data:`MAX_SENSOR_PIXELS` pixels.
 """
 
 from __future__ import annotations
@@ -21,10 +26,23 @@ from pydantic import BaseModel, ConfigDict, Field
 
 SCENARIO_NAMES = ("scenario_1a", "scenario_1b", "scenario_2", "scenario_3", "scenario_4")
 
+MAX_SCENE_OBJECTS = 200
+"""Most tables, ramps and boxes in one scenario, together (the shipped ones have 0-3)."""
+MAX_HALLWAY_M = 100.0
+"""Longest hallway length and width, metres."""
+MAX_DISTANCE_M = 50.0
+"""Longest path distance, metres."""
+MAX_SENSOR_PIXELS = 1280 * 960
+"""Most pixels per simulated view (width x height)."""
+MAX_SCENARIO_BYTES = 1_000_000
+"""Largest scenario file, bytes (checked before it is parsed; the shipped ones are < 3 kB)."""
+
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent / "scenarios"
 _REPO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 
 Pos = Annotated[float, Field(gt=0.0)]
+Length = Annotated[float, Field(gt=0.0, le=MAX_HALLWAY_M)]
+Distance = Annotated[float, Field(gt=0.0, le=MAX_DISTANCE_M)]
 NonNeg = Annotated[float, Field(ge=0.0)]
 Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
@@ -33,9 +51,9 @@ Size3 = tuple[Pos, Pos, Pos]
 
 
 class _Strict(BaseModel):
-    """Unknown keys are errors; models are immutable."""
+    """Unknown keys and non-finite numbers are errors; models are immutable."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Hallway(_Strict):
@@ -43,9 +61,9 @@ class Hallway(_Strict):
 
     center: Vec2
     """Hallway centre (x, y) on the floor, metres."""
-    length: Pos
+    length: Length
     """Length along the long axis, metres."""
-    width: Pos
+    width: Length
     """Distance between the inner faces of the two walls, metres."""
     yaw_deg: float = 0.0
     """Direction of the long axis, degrees from +x."""
@@ -138,6 +156,14 @@ class SensorConfig(_Strict):
     overview_height: Pos = 2.1
     """Height of the extra overview views (a raised sensor over each table), metres."""
 
+    @pydantic.model_validator(mode="after")
+    def _image_size(self):
+        if self.width * self.height > MAX_SENSOR_PIXELS:
+            raise ValueError(
+                f"{self.width} x {self.height} pixels per view; at most {MAX_SENSOR_PIXELS:,} are supported"
+            )
+        return self
+
 
 class Scenario(_Strict):
     """A hallway scene, a start pose and a straight path (see the module docstring)."""
@@ -152,8 +178,8 @@ class Scenario(_Strict):
     """Start of the path (x, y) on the floor, metres."""
     heading_deg: float = 0.0
     """Direction of the straight path, degrees from +x."""
-    distances: tuple[Pos, ...] = (2.0, 4.0, 6.0)
-    """Path lengths to plan, metres."""
+    distances: Annotated[tuple[Distance, ...], Field(min_length=1)] = (2.0, 4.0, 6.0)
+    """Path lengths to plan, metres (at least one)."""
     hallway: Hallway
     """Floor and walls."""
     tables: tuple[Table, ...] = ()
@@ -164,6 +190,15 @@ class Scenario(_Strict):
     """Solid boxes."""
     sensor: SensorConfig = SensorConfig()
     """Simulated capture settings."""
+
+    @pydantic.model_validator(mode="after")
+    def _scene_size(self):
+        n = len(self.tables) + len(self.ramps) + len(self.boxes)
+        if n > MAX_SCENE_OBJECTS:
+            raise ValueError(
+                f"{n:,} tables, ramps and boxes; at most {MAX_SCENE_OBJECTS} are supported"
+            )
+        return self
 
     @property
     def direction(self) -> np.ndarray:
@@ -262,15 +297,38 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     """
     p = Path(name_or_path)
     if p.suffix.lower() in (".yaml", ".yml") or p.is_file():
+        if p.is_dir():
+            raise ValueError(f"scenario file {str(p)!r} is a folder, not a file")
         if not p.is_file():
             raise ValueError(f"scenario file {str(p)!r} does not exist")
     else:
         p = scenario_path(str(name_or_path))
-    return _parse_file(str(p), p.read_text())
+    size = p.stat().st_size
+    if size > MAX_SCENARIO_BYTES:
+        raise ValueError(
+            f"scenario file {str(p)!r} is {size:,} bytes; at most {MAX_SCENARIO_BYTES:,} are "
+            f"supported (at most {MAX_SCENE_OBJECTS} tables, ramps and boxes)"
+        )
+    try:
+        text = p.read_text()
+    except UnicodeDecodeError as e:
+        raise ValueError(f"scenario file {str(p)!r} is not UTF-8 text: {e}") from None
+    return _parse_file(str(p), text)
 
 
 def parse_scenario(data: dict, source: str = "<dict>") -> Scenario:
     """Validate a scenario given as a mapping (as read from YAML)."""
+    if isinstance(data, dict):  # the size limit first: validating 100,000 tables takes long
+        n = sum(
+            len(v)
+            for k in ("tables", "ramps", "boxes")
+            if isinstance(v := data.get(k), (list, tuple))
+        )
+        if n > MAX_SCENE_OBJECTS:
+            raise ValueError(
+                f"scenario file {source!r} is invalid: {n:,} tables, ramps and boxes; at most "
+                f"{MAX_SCENE_OBJECTS} are supported"
+            )
     try:
         return Scenario.model_validate(data)
     except pydantic.ValidationError as e:
