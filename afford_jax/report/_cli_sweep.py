@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
+from pathlib import Path
 
-from afford_jax.report._sweep import heatmaps, sweep
+from afford_jax._errors import BadInput
+from afford_jax.report._sweep import LOG_NAME, TABLE_NAME, heatmaps, sweep
 
 # Flag -> (PlannerParams field, type).
 _GRID = {
@@ -31,7 +34,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--lambda", dest="lam", default="0.5", help="values, comma-separated")
     p.add_argument(
-        "--out", required=True, help="folder for sweep.csv (resumed if present) and heatmaps"
+        "--out",
+        required=True,
+        help="folder for sweep.csv, the cells' log cells.jsonl (resumed if present) and heatmaps",
     )
     p.add_argument(
         "--backend",
@@ -46,35 +51,67 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="local backend: cells planned at a time, in threads (default: two per CPU core)",
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--no-wait",
+        dest="wait",
+        action="store_false",
+        help="refuse, instead of waiting, when another sweep is writing into --out",
+    )
+
+
+def _values(args: argparse.Namespace, flag: str, typ, what: str = "values") -> list:
+    """A comma-separated flag as a list of ``typ``; errors name the flag."""
+    name = f"--{flag.replace('_', '-')}"
+    text = getattr(args, flag)
+    out = []
+    for v in text.split(","):
+        v = v.strip()
+        if not v:
+            continue
+        try:
+            out.append(typ(v))
+        except ValueError:
+            raise BadInput(f"{name}: {v!r} is not a valid {typ.__name__}") from None
+        if typ is float and not math.isfinite(out[-1]):
+            raise BadInput(f"{name}: {v!r} is not a finite number")
+    if not out:
+        raise BadInput(f"{name}: no {what} given ({text!r})")
+    return list(dict.fromkeys(out))  # 2 and 2.0 are one value
 
 
 def main(args: argparse.Namespace) -> int:
-    grid = {}
-    for flag, (field, typ) in _GRID.items():
-        try:
-            grid[field] = [typ(v) for v in getattr(args, flag).split(",") if v]
-        except ValueError as exc:
-            raise ValueError(f"--{flag.replace('_', '-')}: {exc}") from None
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    distances = [float(d) for d in args.distances.split(",") if d]
+    grid = {field: _values(args, flag, typ) for flag, (field, typ) in _GRID.items()}
+    scenarios = _values(args, "scenarios", str, "scenario names")
+    distances = _values(args, "distances", float)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"--out {args.out!r} is a file; sweep writes a folder (sweep.csv, heatmaps)")
+    if not out.parent.is_dir():
+        raise BadInput(f"--out {args.out!r}: the folder {str(out.parent)!r} does not exist")
     if args.backend == "ray":
         try:
             import ray  # noqa: F401
         except ImportError:
-            raise ValueError("--backend ray needs Ray: pip install 'afford-jax[ray]'") from None
+            raise BadInput("--backend ray needs Ray: pip install 'afford-jax[ray]'") from None
+    report: dict = {}
     rows = sweep(
         grid,
         scenarios,
         distances,
-        out_dir=args.out,
+        out_dir=out,
         seed=args.seed,
         progress=True,
         backend=args.backend,
         address=args.address,
         workers=args.workers,
+        wait=args.wait,
+        report=report,
     )
     found = sum(str(r["found"]) == "True" for r in rows)
-    print(f"{len(rows)} cells, {found} found; wrote {args.out}/sweep.csv")
-    for p in heatmaps(rows, "prune_period", "prune_thresh", args.out):
+    print(
+        f"{len(rows)} cells, {found} found; {report['reused']} reused from {out / LOG_NAME}, "
+        f"{report['planned']} planned; wrote {out / TABLE_NAME}"
+    )
+    for p in heatmaps(rows, "prune_period", "prune_thresh", out):
         print(f"wrote {p}")
     return 0
