@@ -123,7 +123,12 @@ def plan_scenario(
     sc = _scenario(scenario)
     env = scenario_environment(sc, seed, params.lam, _cell_size(params))
     d = float(sc.distances[0] if distance is None else distance)
-    return plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
+    from afford_jax.planner._source import scenario_source
+
+    source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
+    plan = plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
+    plan.scene_source = source
+    return plan
 
 
 def plan_cloud(
@@ -138,7 +143,14 @@ def plan_cloud(
     from afford_jax.scene import load_cloud
 
     params = params or PlannerParams()
+    from afford_jax.planner._source import cloud_source
+    from afford_jax.scene import check_cloud_limits
+
     points = load_cloud(cloud) if isinstance(cloud, (str, Path)) else np.asarray(cloud, float)
     name = str(cloud) if isinstance(cloud, (str, Path)) else "cloud"
+    check_cloud_limits(points, name)  # extent and spacing, before anything large is allocated
+    source = cloud_source(cloud, len(points), seed)
     env = perceive(points, name=name, lam=params.lam, seed=seed, cell_size=_cell_size(params))
-    return plan_in(env, start_xy, math.radians(heading_deg), distance, params)
+    plan = plan_in(env, start_xy, math.radians(heading_deg), distance, params)
+    plan.scene_source = source
+    return plan

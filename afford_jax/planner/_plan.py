@@ -63,6 +63,8 @@ class Plan:
     log10_prob: float | None = None
     poses: list[PlanPose] = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    scene_source: dict | None = None
+    """What ``afford-jax show`` needs to redraw the planned scene (afford_jax.planner._source)."""
 
     @property
     def names(self) -> list[str]:
@@ -91,6 +93,7 @@ class Plan:
                 },
             },
             "scene": self.env_name,
+            **({"scene_source": self.scene_source} if self.scene_source is not None else {}),
             "start": np.asarray(self.task.start, float).tolist(),
             "direction": self.task.direction.tolist(),
             "distance_m": float(self.task.distance),
@@ -106,9 +109,11 @@ class Plan:
         }
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(
-            json.dumps(self.to_json(), indent=1, allow_nan=False, default=_jsonable)
-        )
+        """Write the plan JSON; atomically (a temporary file renamed over ``path``)."""
+        from afford_jax._paths import write_atomic
+
+        text = json.dumps(self.to_json(), indent=1, allow_nan=False, default=_jsonable)
+        write_atomic(path, text)
 
 
 def _jsonable(v):
@@ -123,9 +128,19 @@ def _jsonable(v):
 
 def load_plan(path: str | Path) -> dict[str, Any]:
     """Read a plan JSON and check its schema."""
-    data = json.loads(Path(path).read_text())
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: not a plan JSON file ({e})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{path}: not an afford_jax plan (a JSON {type(data).__name__})")
     if data.get("schema") != SCHEMA:
         raise ValueError(
             f"{path}: not an afford_jax plan (schema {data.get('schema')!r}, expected {SCHEMA!r})"
         )
+    missing = [k for k in ("robot", "scene", "params", "found", "poses") if k not in data]
+    if missing:
+        raise ValueError(f"{path}: the plan has no field {', '.join(map(repr, missing))}")
+    if not isinstance(data["poses"], list) or not all(isinstance(p, dict) for p in data["poses"]):
+        raise ValueError(f"{path}: field 'poses' must be a list of poses")
     return data

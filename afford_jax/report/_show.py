@@ -36,11 +36,10 @@ def _skeletons(data: dict, every: int) -> tuple[list[np.ndarray], list[np.ndarra
 def _scene(data: dict, seed: int):
     """Scene cloud and support points of the plan's scene (a scenario name or a cloud file)."""
     from afford_jax.planner import perceive
-    from afford_jax.scene import SCENARIO_NAMES, capture, load_cloud, load_scenario
+    from afford_jax.report._scene_source import scene_points
 
-    scene = data["scene"]
-    pts = capture(load_scenario(scene), seed=seed) if scene in SCENARIO_NAMES else load_cloud(scene)
-    env = perceive(pts, name=scene, lam=float(data["params"]["lam"]), seed=seed)
+    pts, seed = scene_points(data, seed)  # the plan's recorded scene source, when it has one
+    env = perceive(pts, name=str(data["scene"]), lam=float(data["params"]["lam"]), seed=seed)
     return pts, np.concatenate([env.hand.points, env.foot.points[::4]])
 
 
