@@ -17,7 +17,8 @@ import argparse
 import importlib
 from pathlib import Path
 
-from afford_jax.ngram._arpa import write_arpa
+from afford_jax._paths import check_output_file, write_atomic
+from afford_jax.ngram._arpa import format_arpa
 from afford_jax.ngram._train import VARIANTS, read_corpus, train_ngram
 
 
@@ -49,7 +50,11 @@ def load_vocab(spec: str | None, synthetic: bool) -> list[str]:
     path = Path(spec)
     if not path.is_file():
         raise ValueError(f"--vocab {spec!r} is neither a file nor robot:NAME")
-    return [t for line in path.read_text().splitlines() for t in line.split()]
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"--vocab {spec!r} is not UTF-8 text: {e}") from None
+    return [t for line in text.splitlines() for t in line.split()]
 
 
 def _posemodel_function(name: str):
@@ -86,10 +91,12 @@ def load_sentences(corpus: str | None, synthetic: bool) -> list[list[str]]:
 def main(args: argparse.Namespace) -> int:
     if args.order < 1:
         raise ValueError(f"--order must be >= 1, got {args.order}")
+    vocab_file = args.vocab if args.vocab and not args.vocab.startswith("robot:") else None
+    out = check_output_file(args.out, "--out", inputs=(args.corpus, vocab_file))
     sentences = load_sentences(args.corpus, args.synthetic)
     vocab = load_vocab(args.vocab, args.synthetic)
     model = train_ngram(sentences, order=args.order, variant=args.variant, vocab=vocab)
-    out = write_arpa(model, args.out)
+    write_atomic(out, format_arpa(model))
     n_tokens = sum(len(s) for s in sentences)
     sizes = ", ".join(f"{k}-grams={n}" for k, n in model.counts().items())
     print(

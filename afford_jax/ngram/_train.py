@@ -26,6 +26,7 @@ nltk, whose lowest order is the MLE unigram over its padded corpus).
 
 from __future__ import annotations
 
+import io
 import math
 from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
@@ -162,17 +163,20 @@ def read_corpus(path: str | Path) -> list[list[str]]:
     if not path.is_file():
         raise ValueError(f"corpus file {str(path)!r} does not exist")
     sentences: list[list[str]] = []
-    with path.open(encoding="utf-8") as f:
-        for lineno, line in enumerate(f, start=1):
-            toks = line.split()
-            if toks and toks[0] == BOS:
-                toks = toks[1:]
-            if toks and toks[-1] == EOS:
-                toks = toks[:-1]
-            if BOS in toks or EOS in toks:
-                raise ValueError(f"{path}:{lineno}: '<s>'/'</s>' may only open/close a sentence")
-            if toks:
-                sentences.append(toks)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise ValueError(f"corpus file {str(path)!r} is not UTF-8 text: {e}") from None
+    for lineno, line in enumerate(io.StringIO(text, newline=None), start=1):
+        toks = line.split()
+        if toks and toks[0] == BOS:
+            toks = toks[1:]
+        if toks and toks[-1] == EOS:
+            toks = toks[:-1]
+        if BOS in toks or EOS in toks:
+            raise ValueError(f"{path}:{lineno}: '<s>'/'</s>' may only open/close a sentence")
+        if toks:
+            sentences.append(toks)
     if not sentences:
         raise ValueError(f"empty corpus: {path} has no tokens")
     return sentences

@@ -4,9 +4,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
+from afford_jax._errors import BadInput
+from afford_jax._paths import check_output_file
 from afford_jax.planner._api import DEFAULT_SCENARIO, plan_cloud, plan_scenario
 from afford_jax.planner._params import PlannerParams
+
+EXIT_OK, EXIT_NOT_FOUND = 0, 1  # the command line's policy: afford_jax.cli
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -45,7 +50,31 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-time", type=float, default=d.max_time_s, help="wall-time cap in seconds")
 
 
+def _check_inputs(args: argparse.Namespace) -> None:
+    """Flags and paths checked before any work (a plan takes seconds to minutes)."""
+    if args.cloud:
+        if args.scenario:
+            raise BadInput("give either a scenario or --cloud, not both")
+        if args.start is None or args.distance is None:
+            raise BadInput("--cloud needs --start X Y and --distance D")
+        cloud = Path(args.cloud)
+        if cloud.is_dir():
+            raise BadInput(f"--cloud {args.cloud!r} is a folder, not a point-cloud file")
+        if not cloud.is_file():
+            raise BadInput(f"--cloud {args.cloud!r} does not exist")
+    if args.distance is not None and not (math.isfinite(args.distance) and args.distance > 0):
+        raise BadInput(f"--distance must be a positive number of metres, got {args.distance}")
+    if args.start is not None and not all(math.isfinite(v) for v in args.start):
+        raise BadInput(f"--start must be two finite numbers X Y, got {args.start}")
+    if not math.isfinite(args.heading):
+        raise BadInput(f"--heading must be a finite number of degrees, got {args.heading}")
+    if args.out is not None:
+        scenario_file = args.scenario if args.scenario and Path(args.scenario).exists() else None
+        check_output_file(args.out, "--out", inputs=(args.cloud, scenario_file))
+
+
 def main(args: argparse.Namespace) -> int:
+    _check_inputs(args)
     params = PlannerParams(
         frontier=args.frontier,
         threads=args.threads,
@@ -57,10 +86,6 @@ def main(args: argparse.Namespace) -> int:
         max_time_s=args.max_time,
     )
     if args.cloud:
-        if args.scenario:
-            raise ValueError("give either a scenario or --cloud, not both")
-        if args.start is None or args.distance is None:
-            raise ValueError("--cloud needs --start X Y and --distance D")
         plan = plan_cloud(
             args.cloud,
             args.start,
@@ -91,4 +116,4 @@ def main(args: argparse.Namespace) -> int:
     if args.out:
         plan.save(args.out)
         print(f"wrote {args.out}")
-    return 0 if plan.found else 1
+    return EXIT_OK if plan.found else EXIT_NOT_FOUND
