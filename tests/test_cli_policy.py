@@ -88,6 +88,14 @@ def test_internal_error_and_interrupt_have_their_own_codes(verb, monkeypatch, ca
         (["show", "missing.json"], "missing.json"),
         (["sweep", "--prune-thresh", ",", "--out", "o"], "--prune-thresh"),
         (["table1", "--scenarios", "no_such_room"], "no_such_room"),
+        (["table1", "--distances", "abc"], "--distances: 'abc'"),
+        (["table1", "--scenarios", ","], "--scenarios"),
+        (["table1", "--out", "afile"], "--out 'afile' is a file"),
+        (["bench", "--json", "."], "--json '.' is a folder"),
+        (["poses", "--out", "afile"], "--out 'afile' is a file"),
+        (["sweep", "--out", "afile"], "--out 'afile' is a file"),
+        (["train", "--synthetic", "--out", "."], "--out '.' is a folder"),
+        (["show", "afile", "--out", "."], "--out '.' is a folder"),
         (["bench", "--only", "no_such_suite"], "no_such_suite"),
         (["poses", "--motions", "0"], "--motions"),
         (["train", "--out", "m.arpa"], "corpus"),
@@ -97,6 +105,7 @@ def test_internal_error_and_interrupt_have_their_own_codes(verb, monkeypatch, ca
 )  # fmt: skip
 def test_bad_input_is_2_for_every_verb(argv, says, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "afile").write_text("{}")
     assert main(argv) == 2
     assert says in capsys.readouterr().err
 

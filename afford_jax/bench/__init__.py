@@ -222,7 +222,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from afford_jax._paths import check_output_file
+
     names = [n for n in args.only.split(",") if n]
+    for flag in ("json", "markdown"):  # checked before the benchmarks run (minutes)
+        if getattr(args, flag):
+            check_output_file(getattr(args, flag), f"--{flag}")
     report = run_suites(names, quick=args.quick)
     print(format_table(report["results"]))
     if args.json:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -20,6 +21,8 @@ def main(args: argparse.Namespace) -> int:
 
     if args.motions < 1:
         raise ValueError(f"--motions must be >= 1, got {args.motions}")
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise ValueError(f"--out {args.out!r} is a file; poses writes a folder")
     report = regenerate(args.robot, args.motions, args.seed, args.out)
     print(json.dumps(report, indent=1))
     return 0

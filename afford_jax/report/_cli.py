@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import math
+from pathlib import Path
 
+from afford_jax._errors import BadInput
 from afford_jax.planner import PlannerParams
 from afford_jax.report._table1 import table1, to_markdown, write_table1
 from afford_jax.scene import SCENARIO_NAMES
@@ -24,8 +27,24 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    scenarios = [s for s in args.scenarios.split(",") if s]
-    distances = [float(d) for d in args.distances.split(",") if d] or None
+    scenarios = list(dict.fromkeys(s.strip() for s in args.scenarios.split(",") if s.strip()))
+    if not scenarios:
+        raise BadInput(f"--scenarios: no scenario names given ({args.scenarios!r})")
+    distances = []
+    for d in args.distances.split(","):
+        if not d.strip():
+            continue
+        try:
+            distances.append(float(d))
+        except ValueError:
+            raise BadInput(f"--distances: {d.strip()!r} is not a number") from None
+        if not (math.isfinite(distances[-1]) and distances[-1] > 0):
+            raise BadInput(f"--distances: {d.strip()!r} is not a positive number of metres")
+    distances = list(dict.fromkeys(distances)) or None
+    if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
+        raise BadInput(
+            f"--out {args.out!r} is a file; table1 writes a folder (table1.md, table1.csv)"
+        )
     rows = table1(
         scenarios, distances, PlannerParams(frontier=args.frontier), seed=args.seed, progress=True
     )
