@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import tracemalloc
 
 import jax
 import jax.numpy as jnp
@@ -299,6 +300,8 @@ def test_similar_scenes_share_a_shape_and_a_compilation():
     x = np.zeros((Q, 3), np.float32)
     f(a, x)
     f(b, x)
+    # A scene without points, padded to the same rows, shares the compilation too.
+    f(empty_field(1, rows=a.values.shape[0]), x)
     assert len(traces) == 1  # origin, cell, dims and trunc are traced: no retrace
 
 
@@ -317,8 +320,12 @@ def test_cell_budget_coarsens():
 
 def test_centimetre_cloud_refused():
     pts = _room(4.0, 3.0, 2.4, 3) * 100.0  # the same room in centimetres
+    tracemalloc.start()
     with pytest.raises(ValueError, match="centimetres"):
         build_distance_field(pts)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert peak < 20 * 2**20  # refused before anything scales with the box (the cloud is 0.5 MB)
     with pytest.raises(ValueError, match="max_cells"):
         build_distance_field(pts[:10], bounds=((0, 0, 0), (400, 300, 240)))
     # A few far-away stray points do not count: the box that matters is the bulk's.
@@ -396,6 +403,10 @@ def test_bad_inputs():
             build_distance_field(pts, **kw)
     with pytest.raises(ValueError):
         build_distance_field(pts[:, :2])
+    field, _ = build_distance_field(pts)
+    for x in (np.zeros(3)[0], np.zeros((4, 2))):
+        with pytest.raises(ValueError, match="shape"):
+            field_distance(field, x)
     # Non-finite points are dropped and counted, not propagated.
     bad = np.vstack([pts, [[np.nan, 0, 0], [0, np.inf, 0]]])
     field, stats = build_distance_field(bad)

@@ -52,9 +52,11 @@ _OUTLIER_MIN = 5
 _OUTLIER_DENSE_MAX = 1 << 25
 # Nodes per kd-tree query batch (bounds the host memory of node coordinates to ~24 MB).
 _QUERY_CHUNK = 1 << 20
-# Lookups of more points than this run in chunks of this many (lax.map): the gathered corner
-# rows of a chunk stay in cache (measured on 2 CPU cores, 16384 x 200 points: see the report).
-LOOKUP_CHUNK = 8192
+# Lookups of more points than this run in chunks of this many (lax.map), so that a chunk's
+# gathered corner rows stay in cache. Measured on 2 shared CPU cores, C = 2 (M points/s, chunks
+# of 8k / 32k / 64k / none): 25.6k points 15 / 21 / 21 / 22; 128k: 11 / 13 / 15 / 16;
+# 3.3M: 10 / 13 / 12 / 8.
+LOOKUP_CHUNK = 1 << 16
 # Corner (bx, by, bz) of each of the 8 gathered rows, z fastest.
 _CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], np.int32)
 
@@ -89,7 +91,8 @@ def empty_field(channels: int = 1, *, trunc: float = 0.25, rows: int = _MIN_ROWS
     """A field of a scene without points: every lookup reads ``trunc``.
 
     ``rows`` pads the values to that many rows (rounded up to a bucket), so that the field can
-    take the shape of another scene's and share its compiled kernel.
+    take the shape of another scene's and share its compiled kernel. The grid is one 3 cm cell
+    at the origin; with every value at ``trunc`` its placement does not matter.
     """
     c = int(channels)
     if c < 1:
@@ -113,7 +116,7 @@ def field_distance(field: DistanceField, x: Array) -> Array:
     chunks of that size.
     """
     x = jnp.asarray(x, jnp.float32)
-    if x.shape[-1] != 3:
+    if x.ndim == 0 or x.shape[-1] != 3:
         raise ValueError(f"x must have shape (..., 3), got {x.shape}")
     batch, c = x.shape[:-1], field.values.shape[-1]
     n = math.prod(batch)
