@@ -20,6 +20,8 @@ one gather. Points outside the grid, and non-finite points, read ``trunc`` (free
 The error against the exact (truncated) distance to the cloud is at most ``cell * sqrt(3) / 2``
 anywhere (a convex combination of corner values of a 1-Lipschitz function), and near zero in a
 cell whose nearest surface is a plane that does not cross it (the distance is linear there).
+In cells that a surface crosses the lookup reads high (the kink of the distance; 14 mm at most
+for 3 cm cells in a test over a plane): a check that must not miss contact subtracts the bound.
 
 Static and traced: the padded row count of ``values`` (a power of two, at least 4096, so
 scenes of similar size share one shape) and the channel count are the only static shape;
