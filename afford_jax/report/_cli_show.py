@@ -20,6 +20,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", default="plan.png", help="figure to write (default plan.png)")
     p.add_argument("--every", type=int, default=3, help="draw every k-th pose (and the last)")
     p.add_argument("--html", help="also write an interactive 3D view as HTML")
+    p.add_argument(
+        "--spheres",
+        action="store_true",
+        help="also draw the robot's collision spheres (PNG and HTML)",
+    )
 
 
 def _figure_format(out: Path) -> str:
@@ -58,7 +63,7 @@ def main(args: argparse.Namespace) -> int:
     data = load_plan(plan_path)
     for note in check_scene(data, plan_path):
         print(f"afford-jax show: note: {note}", file=sys.stderr)
-    fig = plot_plan(data, None, every=args.every)
+    fig = plot_plan(data, None, every=args.every, spheres=args.spheres)
     import matplotlib.pyplot as plt
 
     tmp = out.with_name(f".{out.name}.tmp")
@@ -70,6 +75,6 @@ def main(args: argparse.Namespace) -> int:
         plt.close(fig)
     print(f"wrote {out}")
     if html is not None:
-        interactive_plan(data, every=args.every).write_html(str(html))
+        interactive_plan(data, every=args.every, spheres=args.spheres).write_html(str(html))
         print(f"wrote {html}")
     return 0
