@@ -289,3 +289,18 @@ def test_unusable_cache_folder_warns_and_runs(tmp_path, where):
     assert res.returncode == 0, res.stderr
     assert "VERB" in res.stdout
     assert "warning: cannot use the compilation cache" in res.stderr
+
+
+def test_unusable_home_folder_warns_and_runs(tmp_path):
+    # No AFFORD_JAX_CACHE and a HOME that is a file: the default cache folder below it cannot
+    # be made; the command warns once and runs without the persistent cache.
+    home = tmp_path / "home"
+    home.write_text("x")
+    env = {k: v for k, v in os.environ.items() if k != "AFFORD_JAX_CACHE"}
+    env["HOME"] = str(home)
+    res = subprocess.run(
+        [sys.executable, "-m", "afford_jax.cli", "--help"],
+        env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert res.stderr.count("warning: cannot use the compilation cache") == 1, res.stderr

@@ -35,16 +35,20 @@ TOL = 0.015
 
 @pytest.fixture(scope="module", autouse=True)
 def sphere_cache(tmp_path_factory):
-    """Every fit of this module caches into a fresh folder."""
+    """Every fit of this module caches into a fresh folder (and none is taken from the
+    in-process cache of fits that other test modules made)."""
     with pytest.MonkeyPatch.context() as mp:
         where = tmp_path_factory.mktemp("spheres")
         mp.setenv("AFFORD_JAX_SPHERE_CACHE", str(where))
+        mp.setattr(_spheres, "_FITS", {})
         yield where
 
 
 @pytest.fixture(scope="module")
 def armar(robot, sphere_cache):
-    return robot_spheres(robot)
+    # Built afresh through the disk cache: the robot's own in-memory copy may come from
+    # another test module's fit.
+    return _spheres._build(robot, 0.015, True)
 
 
 @pytest.fixture(scope="module")

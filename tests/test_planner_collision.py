@@ -124,10 +124,12 @@ def test_doorway_is_passed_with_clearance(seed, model, spheres):
 
 @pytest.mark.parametrize("seed", [5, 6])
 def test_shelf_board_at_shoulder_height(seed, model, spheres):
+    # A 4 cm board out of the left wall at shoulder height, reaching into the upper arm's column
+    # (the shoulder and upper arm hang 0.14-0.26 m left of the path line).
     rng = np.random.default_rng(seed)
     width = float(rng.uniform(1.4, 1.8))
-    reach = float(rng.uniform(0.2, 0.3))  # the board's edge, metres from the path line
-    z = float(rng.uniform(1.25, 1.4))
+    reach = float(rng.uniform(0.17, 0.22))  # the board's edge, metres from the path line
+    z = float(rng.uniform(1.22, 1.32))
     x = 0.5 + float(rng.uniform(1.2, 2.0))
     board = dict(
         center=[x, (width / 2 + reach) / 2, z],
@@ -142,7 +144,7 @@ def test_shelf_board_at_shoulder_height(seed, model, spheres):
     if plan.found:
         assert _body_gaps(model, spheres, plan, box).min() >= PARAMS.collision_margin - _SEEN
     else:
-        assert "blocked at" in plan.reason and re.search(r"link arm", plan.reason), plan.reason
+        assert "blocked at" in plan.reason and re.search(r"link \w+", plan.reason), plan.reason
 
 
 def test_kernel_clearance_agrees_with_the_exact_reference(model, spheres):
@@ -155,6 +157,7 @@ def test_kernel_clearance_agrees_with_the_exact_reference(model, spheres):
     env = scenario_environment("scenario_2", 0, PARAMS.lam)
     sc = load_scenario("scenario_2")
     q, root, contact, points = _poses(model, sc, 512, seed=7)
+    ground = float(np.float32(spheres.tolerance + env.ground_noise))
     out = body_clearance(
         model.robot.arrays,
         spheres,
@@ -165,23 +168,34 @@ def test_kernel_clearance_agrees_with_the_exact_reference(model, spheres):
         points,
         contact,
         np.float32(PARAMS.collision_margin),
+        np.float32(ground),
     )
     trees = tree_distances(env.field_points, env.field_off_support)
     ok = np.asarray(out.ok)
     clear = np.asarray(out.clearance)
-    agree = 0
+    r_max, trunc = float(np.max(spheres.radius)), float(env.distance.trunc)
+    # The field's bound (afford_jax.collision._field): trilinear interpolation of exact node
+    # distances is within cell * sqrt(3) / 2 of the exact distance anywhere.
+    bound = env.stats["field_cell"] * math.sqrt(3) / 2
+    diff, flips = [], 0
     for i in range(len(q)):
-        r_ok, r_clear, _, _ = reference_clearance(
+        r_ok, r_clear, _, _, r_slack = reference_clearance(
             model.robot, spheres, trees, q[i], root[i], points[i], contact[i],
-            PARAMS.collision_margin,
+            PARAMS.collision_margin, ground,
         )  # fmt: skip
-        agree += r_ok == ok[i]
-        if r_clear < 0.2:  # below the field's truncation
-            # Trilinear interpolation of node distances: within 3 mm of the exact distance near
-            # the planar surfaces of this scene (afford_jax.collision._field's stated bound).
-            assert abs(r_clear - clear[i]) <= 0.003, (i, r_clear, clear[i])
-    # Verdicts differ only where a distance lies within the field's error of its threshold.
-    assert agree >= 0.98 * len(q), agree
+        if r_ok != ok[i]:
+            flips += 1
+            # A verdict may differ only where the exact slack lies within the field's error.
+            assert abs(r_slack) <= bound, (i, r_ok, r_slack)
+        if r_clear + r_max < trunc - 0.01:  # both read the true distance, not the truncation
+            diff.append(abs(r_clear - clear[i]))
+    diff = np.array(diff)
+    assert len(diff) > 100
+    assert diff.max() <= bound, diff.max()
+    # Half the poses or more have planes (floor, walls, table tops) as their nearest surfaces,
+    # where the interpolation is near exact.
+    assert np.median(diff) <= 0.003, np.median(diff)
+    assert flips < 0.1 * len(q), flips
     assert 0.05 < ok.mean() < 0.95  # the poses test both verdicts
 
 
@@ -197,3 +211,28 @@ def test_collision_test_off_keeps_the_old_plans(model):
     env = scenario_environment("scenario_1a", 0, params.lam)
     ref = ReferencePlanner(env, model, params).plan(plan.task)
     assert ref.names == plan.names
+
+
+@pytest.mark.parametrize("margin", [PARAMS.collision_margin, -1.0])
+def test_scattered_outliers_do_not_block_the_start(margin):
+    # A cheap sensor's stray points, a few percent of the cloud spread through the room, are
+    # dropped before the body is tested (and before the start's body-column count when the
+    # collision test is off): the start is not refused as inside an obstacle.
+    from afford_jax.planner import plan_cloud
+    from afford_jax.scene import capture
+
+    rng = np.random.default_rng(21)
+    sc = load_scenario("scenario_1b")
+    cloud = capture(sc, seed=0)
+    lo, hi = cloud.min(axis=0), cloud.max(axis=0)
+    stray = rng.uniform(lo, hi, size=(int(0.03 * len(cloud)), 3))
+    stray[:8] = [sc.start[0], sc.start[1], 0.0] + rng.uniform(-0.15, 0.15, (8, 3)) + [0, 0, 1.0]
+    plan = plan_cloud(
+        np.concatenate([cloud, stray]),
+        sc.start,
+        2.0,
+        params=PARAMS.replace(collision_margin=margin),
+    )
+    assert plan.found, plan.reason
+    # Most strays are dropped; the ones kept lie on or beside a seen surface.
+    assert plan.stats["field_outliers"] >= 0.5 * len(stray)

@@ -164,14 +164,21 @@ def test_rooms_nobody_described(seed):
     tables, x = [], 1.0 + rng.uniform(0.0, 0.5)
     while x < 4.5:
         length = float(rng.uniform(0.6, 1.6))
+        depth = float(rng.uniform(0.4, 0.7))
         side = float(rng.choice([-1.0, 1.0]))
+        yaw = float(rng.uniform(-15.0, 15.0))
+        # Beside the path, not in the body's column: the near corner at least 0.45 m from the
+        # path line (the hanging arms reach 0.42 m), so the body can pass.
+        a = math.radians(abs(yaw))
+        half = 0.5 * (length * math.sin(a) + depth * math.cos(a))
+        lateral = half + float(rng.uniform(0.45, 0.7))
         tables.append(
             dict(
                 name=f"table_{len(tables)}",
-                center=[x + length / 2, side * float(rng.uniform(0.55, 0.85))],
-                size=[length, float(rng.uniform(0.4, 0.7))],
+                center=[x + length / 2, side * lateral],
+                size=[length, depth],
                 height=float(rng.uniform(0.6, 1.1)),
-                yaw_deg=float(rng.uniform(-15.0, 15.0)),
+                yaw_deg=yaw,
             )
         )
         x += length + float(rng.uniform(0.2, 1.0))

@@ -164,3 +164,20 @@ def test_stations_stay_inside_a_closed_hallway():
     outline = MplPath(floor.boundary_world()[:, :2])
     for ahead in (0.0, 0.1):  # both feet (0.1 m apart) stand on it
         assert outline.contains_point(sc.start_point[:2] + ahead * d)
+
+
+def test_long_captures_show_progress(capsys):
+    # A capture of more views than the shipped scenarios use reports its progress (on stderr);
+    # a short one stays quiet.
+    from afford_jax.scene import capture_views, load_scenario, scenario_views
+    from afford_jax.scene._capture import _PROGRESS_VIEWS
+
+    sc = load_scenario("scenario_1b")
+    sensor = sc.sensor.model_copy(update={"width": 16, "height": 12})
+    views = scenario_views(sc)
+    capture_views(sc, views[:2], seed=0, sensor=sensor)
+    assert "capture scenario_1b" not in capsys.readouterr().err
+    many = (views * (_PROGRESS_VIEWS // len(views) + 1))[: _PROGRESS_VIEWS + 1]
+    clouds = capture_views(sc, many, seed=0, sensor=sensor)
+    assert len(clouds) == len(many)
+    assert "capture scenario_1b" in capsys.readouterr().err

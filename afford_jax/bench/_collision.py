@@ -61,7 +61,11 @@ def _clearance_records(quick: bool) -> list[dict]:
     q, root, contact, points = _poses(model, sc, batch)
     margin = np.float32(params.collision_margin)
     blocks = pair_blocks(spheres)
-    args = (model.robot.arrays, spheres, blocks, env.distance, q, root, points, contact, margin)
+    ground = np.float32(spheres.tolerance + env.ground_noise)
+    args = (
+        model.robot.arrays, spheres, blocks, env.distance, q, root, points, contact, margin,
+        ground,
+    )  # fmt: skip
     compile_s, run_s, out = time_jitted(_clearance_jit, *args)
     ok = np.asarray(out.ok)
     trees = tree_distances(env.field_points, env.field_off_support)
@@ -69,7 +73,15 @@ def _clearance_records(quick: bool) -> list[dict]:
     t0 = time.perf_counter()
     ref = [
         reference_clearance(
-            model.robot, spheres, trees, q[i], root[i], points[i], contact[i], float(margin)
+            model.robot,
+            spheres,
+            trees,
+            q[i],
+            root[i],
+            points[i],
+            contact[i],
+            float(margin),
+            float(ground),
         )[0]
         for i in range(n_ref)
     ]

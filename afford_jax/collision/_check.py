@@ -13,14 +13,18 @@ passes its rule (``d`` a channel's distance at the sphere centre, ``r`` its radi
   the sphere model reaches up to its tolerance beyond the mesh, so these spheres sit in the
   surface they touch;
 - a sphere of a foot that is not in contact (the swing foot) may come close to the ground
-  but not enter it: ``d_off - r >= margin`` and ``d_all - r >= -tolerance`` (a sphere
-  reaches up to the model's tolerance beyond the mesh, so a sole that skims the floor
-  passes and one that enters it by more than the tolerance does not);
+  but not enter it: ``d_off - r >= margin`` and ``d_all - r >= -ground``, where ``ground``
+  is the sphere model's tolerance (a sphere reaches that far beyond the mesh) plus the
+  ground's noise in the cloud (points scattered about the floor plane): a sole that skims
+  the floor passes, one that enters it by more does not;
 - every other sphere clears the whole scene: ``d_all - r >= margin``;
 - no self-collision pair overlaps: ``|c_i - c_j| - r_i - r_j >= 0``.
 
-The pose's reported clearance is the smallest ``d_all - r`` over the spheres that are not
-in contact (the body's distance to the scene), with the sphere that has it.
+The pose's reported clearance is the smallest ``d_all - r`` over the spheres that are not in
+contact (``d_off - r`` for the swing foot), with the sphere that has it: the body's distance
+to the scene, apart from the hands and feet on or over the surfaces they use. It is at least
+``margin`` for a pose that passes; distances beyond the field's truncation read as the
+truncation, so a clearance near ``trunc - r`` is a lower bound.
 """
 
 from __future__ import annotations
@@ -76,13 +80,15 @@ def sphere_slack(
     contact: jax.Array,
     in_contact: jax.Array,
     margin: jax.Array,
+    ground: jax.Array,
 ) -> tuple[jax.Array, jax.Array]:
     """Slack of every sphere's scene rule (>= 0: it passes) and its body clearance.
 
     distance: (B, Ns, 2) field channels at the centres; contact: (B, Ns) the spheres of a
     contact (:func:`contact_spheres`); in_contact: (B, 4) end effectors in contact. Returns
     (slack (B, Ns), body (B, Ns)) where ``body`` is ``d_all - r`` for spheres not in contact
-    and +inf for contact spheres.
+    (``d_off - r`` for a swing foot: its distance to the ground is not a clearance) and +inf
+    for contact spheres.
     """
     r = spheres.radius[None, :]
     d_all = distance[..., 0] - r
@@ -92,9 +98,9 @@ def sphere_slack(
     slack = jnp.where(
         contact,
         d_off - margin,
-        jnp.where(swing, jnp.minimum(d_off - margin, d_all + spheres.tolerance), d_all - margin),
+        jnp.where(swing, jnp.minimum(d_off - margin, d_all + ground), d_all - margin),
     )
-    return slack, jnp.where(contact, jnp.inf, d_all)
+    return slack, jnp.where(contact, jnp.inf, jnp.where(swing, d_off, d_all))
 
 
 @jdc.pytree_dataclass
@@ -173,15 +179,17 @@ def body_clearance(
     contact: jax.Array,
     in_contact: jax.Array,
     margin: jax.Array,
+    ground: jax.Array,
 ) -> Clearance:
     """The collision test (module docstring) of poses ``q (B, n_q)`` at roots ``root (B, 7)``.
 
     contact: (B, 4, 3) contact points; in_contact: (B, 4) end effectors in contact (EE_NAMES
-    order). ``margin`` is a traced scalar, metres.
+    order). ``margin`` and ``ground`` are traced scalars, metres.
     """
     centers = sphere_centers(arrays, spheres, q, root)  # (B, Ns, 3)
     own = contact_spheres(spheres, centers, contact, in_contact)
-    slack, body = sphere_slack(spheres, field_distance(field, centers), own, in_contact, margin)
+    distance = field_distance(field, centers)
+    slack, body = sphere_slack(spheres, distance, own, in_contact, margin, ground)
     pair_min, pair_arg = self_slack(spheres, blocks, centers, root[:, :3])
     self_ok = pair_min >= 0.0
     scene_min = jnp.min(slack, axis=1)

@@ -65,8 +65,9 @@ def field_distances(field):
     return distances
 
 
-def reference_clearance(robot, spheres, distances, q, root, contact, in_contact, margin):
-    """(ok, clearance, nearest sphere, worst sphere) of one pose, as ``body_clearance`` defines them.
+def reference_clearance(robot, spheres, distances, q, root, contact, in_contact, margin, ground):
+    """(ok, clearance, nearest sphere, worst sphere, slack) of one pose, as ``body_clearance``
+    defines them; ``slack`` is the smallest slack over the rules (>= 0: the pose passes).
 
     ``contact (4, 3)`` contact points, ``in_contact (4,)`` end effectors in contact.
 
@@ -90,7 +91,7 @@ def reference_clearance(robot, spheres, distances, q, root, contact, in_contact,
     slack = np.where(
         own,
         d_off - margin,
-        np.where(swing, np.minimum(d_off - margin, d_all + spheres.tolerance), d_all - margin),
+        np.where(swing, np.minimum(d_off - margin, d_all + ground), d_all - margin),
     )
     pairs = np.asarray(spheres.pairs)
     if len(pairs):
@@ -102,8 +103,9 @@ def reference_clearance(robot, spheres, distances, q, root, contact, in_contact,
     else:
         gap = np.zeros(0)
     ok = bool(np.all(slack >= 0.0) and np.all(gap >= 0.0))
-    body = np.where(own, np.inf, d_all)
+    body = np.where(own, np.inf, np.where(swing, d_off, d_all))
     worst = int(np.argmin(slack))
     if len(gap) and gap.min() < slack.min():
         worst = int(pairs[np.argmin(gap), 0])
-    return ok, float(body.min()), int(np.argmin(body)), worst
+    low = min(float(slack.min()), float(gap.min()) if len(gap) else np.inf)
+    return ok, float(body.min()), int(np.argmin(body)), worst, low

@@ -67,6 +67,9 @@ class KernelData:
     """The self-collision pairs as dense blocks."""
     field: DistanceField
     """Distance field of the scene (all points; points off horizontal support surfaces)."""
+    ground: jax.Array
+    """How far a swing foot's spheres may reach into the ground: the sphere model's tolerance
+    plus the ground's noise in the cloud, metres. Shape: ()."""
 
 
 @jdc.pytree_dataclass
@@ -370,7 +373,7 @@ def validate_poses(
             def clear(lane, ok):
                 c = body_clearance(
                     data.robot, data.spheres, data.pairs, data.field, qs[lane], root[lane],
-                    contact_pts[lane], support[lane], margin,
+                    contact_pts[lane], support[lane], margin, data.ground,
                 )  # fmt: skip
                 return c.ok | ~ok, c.clearance, c.nearest, c.worst
 

@@ -51,6 +51,8 @@ class Environment:
     """The scene points the field was built from (outliers removed). Shape: (M, 3)."""
     field_off_support: np.ndarray = field(repr=False)
     """Which of ``field_points`` lie off horizontal support surfaces. Shape: (M,)."""
+    ground_noise: float = 0.0
+    """Spread of the cloud's points about the floor plane (2.5 robust sigmas), metres."""
 
 
 def perceive(
@@ -78,9 +80,13 @@ def perceive(
     foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size, bucket=True)
     index_s = time.perf_counter() - t0
     floor_z = float(floor.centroid[2])
-    support = _on_support_surfaces(points, prims)
+    noise = _ground_noise(points, floor_z)
+    support = _on_support_surfaces(points, prims, noise)
     t0 = time.perf_counter()
-    keep = ~isolated_points(points)  # outliers: stray points would block the body anywhere
+    # Outliers: stray points would block the body anywhere. Isolated ones first, then those
+    # off every surface though near one (a stray point 3 cm over the floor beside a foot).
+    keep = ~isolated_points(points)
+    keep[keep] = _on_a_surface(points[keep])
     dfield, fstats = build_distance_field(
         points[keep],
         cell=field_cell,
@@ -102,6 +108,7 @@ def perceive(
         "field_mb": fstats["field_mb"],
         "field_cell": fstats["cell"],
         "field_outliers": fstats["outliers_dropped"],
+        "ground_noise": noise,
     }
     return Environment(
         name=name,
@@ -117,7 +124,29 @@ def perceive(
         distance=dfield,
         field_points=points[keep],
         field_off_support=~support[keep],
+        ground_noise=noise,
     )
+
+
+# A point lies on a surface when at least this many other points lie within the radius below
+# (a surface seen at the cloud's spacing s has about pi (r / s)^2 there; 3 cm: about 7 at 1 cm).
+_SURFACE_NEIGHBOURS = 3
+_SURFACE_RADIUS = 0.02
+
+
+def _on_a_surface(points: np.ndarray) -> np.ndarray:
+    """Which points have ``_SURFACE_NEIGHBOURS`` others within ``_SURFACE_RADIUS`` (scaled up
+    with the cloud's spacing for sparse clouds). Shape: (N,)."""
+    from scipy.spatial import cKDTree
+
+    from afford_jax.scene import cloud_spacing
+
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    radius = max(_SURFACE_RADIUS, 2.0 * cloud_spacing(points))
+    tree = cKDTree(points)
+    n = tree.query_ball_point(points, radius, return_length=True, workers=-1)
+    return n > _SURFACE_NEIGHBOURS
 
 
 # The distance field covers the body's height band: from a little below the floor (steps
@@ -133,10 +162,20 @@ _RIM = 0.04
 _NOISE = 0.015
 
 
-def _on_support_surfaces(points: np.ndarray, prims: list[Primitive]) -> np.ndarray:
-    """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim.
+def _ground_noise(points: np.ndarray, floor_z: float) -> float:
+    """2.5 robust sigmas (1.4826 x median absolute deviation) of the heights of the points
+    within 0.1 m of the floor, capped at 0.1 m: how far the sensor scatters the ground."""
+    h = points[:, 2] - floor_z
+    near = np.abs(h[np.abs(h) < 0.1])
+    if len(near) == 0:
+        return 0.0
+    return float(min(0.1, 2.5 * 1.4826 * np.median(near)))
 
-    Shape: (N,)."""
+
+def _on_support_surfaces(points: np.ndarray, prims: list[Primitive], noise: float) -> np.ndarray:
+    """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim
+    (within ``_RIM`` of an inlier and at most ``_NOISE`` above it; both at least the ground's
+    ``noise``). Shape: (N,)."""
     from scipy.spatial import cKDTree
 
     inlier = np.zeros(len(points), bool)
@@ -148,10 +187,11 @@ def _on_support_surfaces(points: np.ndarray, prims: list[Primitive]) -> np.ndarr
         return inlier
     top = points[inlier]
     rest = np.flatnonzero(~inlier)
-    d, i = cKDTree(top).query(points[rest], distance_upper_bound=_RIM, workers=-1)
+    reach = max(_RIM, noise)
+    d, i = cKDTree(top).query(points[rest], distance_upper_bound=reach, workers=-1)
     near = np.isfinite(d)
     rim = near.copy()
-    rim[near] = points[rest[near], 2] <= top[i[near], 2] + _NOISE
+    rim[near] = points[rest[near], 2] <= top[i[near], 2] + max(_NOISE, noise)
     out = inlier.copy()
     out[rest[rim]] = True
     return out

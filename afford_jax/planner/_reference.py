@@ -57,6 +57,7 @@ class ReferencePlanner:
             self.spheres = _pose_spheres(model)
             # The kernel's distance field, read in float64: the same verdicts, so the same plan.
             self.scene = field_distances(env.distance)
+            self.ground = float(np.float32(self.spheres.tolerance + env.ground_noise))
         self.collision_checks = self.collision_rejected = 0
 
     # -- Algorithm 3 -------------------------------------------------------------------------
@@ -121,16 +122,16 @@ class ReferencePlanner:
             for e, ee in enumerate(EE_NAMES):
                 if ee in contacts:
                     contact[e] = contacts[ee]
-            ok, body, nearest, _ = reference_clearance(
+            ok, body, nearest, *_ = reference_clearance(
                 robot, self.spheres, self.scene, q, root, contact, in_contact,
-                p.collision_margin,
+                p.collision_margin, self.ground,
             )  # fmt: skip
             if not ok:  # draw the free hands in towards the body, as the kernel does
                 tucked = self._tuck(q, root, ee_pos, in_contact, task)
                 if tucked is not None:
-                    ok, body, nearest, _ = reference_clearance(
+                    ok, body, nearest, *_ = reference_clearance(
                         robot, self.spheres, self.scene, tucked, root, contact, in_contact,
-                        p.collision_margin,
+                        p.collision_margin, self.ground,
                     )  # fmt: skip
                     q = tucked if ok else q
             if not ok:

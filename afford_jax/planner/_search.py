@@ -164,6 +164,7 @@ def kernel_data(
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
+        ground=_f32(_pose_spheres(model).tolerance + env.ground_noise),
         hand_index=env.hand_index,
         foot_index=env.foot_index,
         start=_f32(task.start),
@@ -416,7 +417,8 @@ def plan_path(
                 if val.collides[j * s]:
                     return finish(
                         False,
-                        "start pose LFRF_1 collides with the scene: "
+                        "start pose LFRF_1 collides with the scene (the start is inside an "
+                        "obstacle or too close to one): "
                         + _collision_text(
                             env,
                             model,
@@ -445,7 +447,8 @@ def plan_path(
                 stats["validations"] += int(ex.checked[j].sum())
                 collided = val.collides[row]
                 stats["collision_rejected"] += int(collided.sum())
-                stats["collision_checks"] += int(collided.sum() + ex.valid[j].sum())
+                if collide:
+                    stats["collision_checks"] += int(collided.sum() + ex.valid[j].sum())
                 for si in np.nonzero(collided)[0]:
                     progress.rejected(
                         float(ex.distance[j, si]), int(ex.pose[j, si]), val.q[j * s + si],

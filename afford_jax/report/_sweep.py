@@ -80,7 +80,7 @@ def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -
     """Plan one cell; a plain function of picklable arguments, so a Ray worker can run it too."""
     params = PlannerParams(**base).replace(**values)
     sc = load_scenario(name)
-    env = scenario_environment(name, seed, params.lam, _cell_size(params))
+    env = scenario_environment(name, seed, params.lam, _cell_size(params), params.field_cell)
     plan = plan_in(env, sc.start, math.radians(sc.heading_deg), distance, params)
     s = plan.stats
     return {
@@ -508,9 +508,9 @@ def _threaded_results(todo: list, seed: int, base: dict, workers: int):
     scenes = set()
     for _, (name, _, _, values) in todo:
         params = PlannerParams(**base).replace(**values)
-        scenes.add((name, params.lam, _cell_size(params)))
-    for name, lam, cell_size in sorted(scenes):
-        scenario_environment(name, seed, lam, cell_size)
+        scenes.add((name, params.lam, _cell_size(params), params.field_cell))
+    for name, lam, cell_size, field_cell in sorted(scenes):
+        scenario_environment(name, seed, lam, cell_size, field_cell)
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
     futures = {
         pool.submit(plan_cell, name, d, values, seed, base): i for i, (name, _, d, values) in todo

@@ -102,7 +102,7 @@ def table1(
         bar = tqdm(total=len(configs), desc="table1", unit="plan")
     rows = []
     for name, sc, d in configs:
-        env = scenario_environment(name, seed, params.lam)
+        env = scenario_environment(name, seed, params.lam, field_cell=params.field_cell)
         heading = math.radians(sc.heading_deg)
         plan_in(env, sc.start, heading, d, params)
         plan = plan_in(env, sc.start, heading, d, params)
