@@ -1,6 +1,7 @@
 # One command sets up and runs the main job; one sets up and runs the tests.
 #   make demo   # venv + install + plan the default scenario
 #   make test   # venv + install + the test suite
+#   make notebooks  # run notebooks/*.ipynb into HTML under build/notebooks/ (not committed)
 PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
@@ -8,7 +9,7 @@ BIN     = $(VENV)/bin
 FIND_LINKS = $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 STAMP   = $(VENV)/.installed
 
-.PHONY: setup sysdeps demo test bench lint clean
+.PHONY: setup sysdeps demo test bench lint notebooks clean
 
 setup: sysdeps $(STAMP)
 
@@ -34,6 +35,9 @@ test: setup
 
 bench: setup
 	$(BIN)/afford-jax bench
+
+notebooks: setup
+	MPLBACKEND=Agg $(BIN)/python notebooks/render.py build/notebooks
 
 lint: setup
 	$(BIN)/ruff check afford_jax tests benchmarks
