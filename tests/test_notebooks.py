@@ -34,8 +34,14 @@ def test_all_five_notebooks_exist():
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)
 def test_committed_notebook_has_no_outputs(path):
     nb = nbformat.read(path, as_version=4)
-    dirty = [i for i, c in enumerate(_code(nb)) if c.get("outputs") or c.get("execution_count") is not None]
-    assert not dirty, f"{path.name}: code cells {dirty} keep outputs or execution counts; clear them"
+    dirty = [
+        i
+        for i, c in enumerate(_code(nb))
+        if c.get("outputs") or c.get("execution_count") is not None
+    ]
+    assert not dirty, (
+        f"{path.name}: code cells {dirty} keep outputs or execution counts; clear them"
+    )
 
 
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=IDS)

@@ -21,9 +21,6 @@ def plot_support(
     ``expectation`` (N,) shades the green by E(Theta_Support). Writes a PNG to
     ``path`` when given; returns the matplotlib figure.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     sp = np.asarray(support_points, dtype=np.float64).reshape(-1, 3)

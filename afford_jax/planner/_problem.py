@@ -153,10 +153,8 @@ def _on_a_surface(points: np.ndarray) -> np.ndarray:
 # down) to above the head of a standing humanoid.
 _FIELD_BELOW = 0.3
 _FIELD_ABOVE = 2.3
-# Support surfaces: inliers of primitives within this angle of horizontal, with their rims: the
-# points within _RIM of an inlier and no more than _NOISE above it (a table top's edge faces,
-# where a hand that leans near the edge touches the top it leans on, and the sensor's noise
-# around the plane that the plane fit left out).
+# Support surfaces: primitives within this angle of horizontal; the points from _RIM below to
+# _NOISE above their planes (at least the ground's noise), inside their boundaries grown by _RIM.
 _SUPPORT_DEG = 15.0
 _RIM = 0.04
 _NOISE = 0.015
@@ -173,27 +171,30 @@ def _ground_noise(points: np.ndarray, floor_z: float) -> float:
 
 
 def _on_support_surfaces(points: np.ndarray, prims: list[Primitive], noise: float) -> np.ndarray:
-    """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim
-    (within ``_RIM`` of an inlier and at most ``_NOISE`` above it; both at least the ground's
-    ``noise``). Shape: (N,)."""
-    from scipy.spatial import cKDTree
+    """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim.
 
-    inlier = np.zeros(len(points), bool)
+    A point lies on one when it is within ``_RIM`` below to ``_NOISE`` above the plane of a
+    primitive within ``_SUPPORT_DEG`` of horizontal (both at least the ground's ``noise``) and
+    inside its boundary polygon grown by ``_RIM``: the surface, the sensor's scatter about it
+    and the top's edge faces, where a hand leaning near the edge touches the top. Shape: (N,).
+    """
+    import shapely
+    from shapely.geometry import Polygon
+
+    out = np.zeros(len(points), bool)
     cos_h = np.cos(np.radians(_SUPPORT_DEG))
+    below, above = max(_RIM, noise), max(_NOISE, noise)
     for p in prims:
-        if p.inliers is not None and abs(float(p.normal[2])) >= cos_h:
-            inlier[np.asarray(p.inliers)] = True
-    if not inlier.any():
-        return inlier
-    top = points[inlier]
-    rest = np.flatnonzero(~inlier)
-    reach = max(_RIM, noise)
-    d, i = cKDTree(top).query(points[rest], distance_upper_bound=reach, workers=-1)
-    near = np.isfinite(d)
-    rim = near.copy()
-    rim[near] = points[rest[near], 2] <= top[i[near], 2] + max(_NOISE, noise)
-    out = inlier.copy()
-    out[rest[rim]] = True
+        if abs(float(p.normal[2])) < cos_h or len(p.boundary) < 3:
+            continue
+        rel = points - p.centroid
+        dz = rel @ (p.normal if p.normal[2] > 0 else -p.normal)
+        cand = np.flatnonzero((dz >= -below) & (dz <= above))
+        if len(cand) == 0:
+            continue
+        uv = rel[cand] @ p.basis.T
+        region = Polygon(p.boundary).buffer(_RIM)
+        out[cand[shapely.contains_xy(region, uv[:, 0], uv[:, 1])]] = True
     return out
 
 

@@ -151,10 +151,6 @@ def plot_plan(
     Poses are coloured by clearance (colour bar); ``spheres=True`` also draws the robot's
     collision spheres at the drawn poses (their outlines in the pose's colour).
     """
-    import matplotlib
-
-    if path is not None:
-        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.collections import EllipseCollection
     from matplotlib.colors import BoundaryNorm, ListedColormap, to_rgba

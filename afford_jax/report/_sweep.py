@@ -525,9 +525,6 @@ def _threaded_results(todo: list, seed: int, base: dict, workers: int):
 
 def heatmaps(rows: list[dict], x: str, y: str, out_dir: str | Path) -> list[Path]:
     """Heatmaps of mean planning time and found rate over the (x, y) grid, as PNGs."""
-    import matplotlib
-
-    matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     import numpy as np
 

@@ -46,9 +46,6 @@ def plot_cloud(
     title: str = "",
 ):
     """3-D scatter of a cloud coloured by height; saved as PNG when ``path`` is given. Returns the figure."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
     pts = _subsample(points, max_points, seed)
@@ -78,9 +75,6 @@ def plot_primitives(
 ):
     """Boundary polygons of the primitives (horizontal ones shaded by height, others grey) and the
     optional straight path from ``start`` along ``heading_deg`` for ``distance``. Returns the figure."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
