@@ -170,18 +170,41 @@ def _ground_noise(points: np.ndarray, floor_z: float) -> float:
     return float(min(0.1, 2.5 * 1.4826 * np.median(near)))
 
 
+def _near_inliers(points: np.ndarray, prims: list[Primitive], noise: float) -> np.ndarray:
+    """Inliers of the horizontal primitives and the points within ``_RIM`` of one, at most
+    ``_NOISE`` above it (both at least ``noise``). Shape: (N,)."""
+    from scipy.spatial import cKDTree
+
+    inlier = np.zeros(len(points), bool)
+    cos_h = np.cos(np.radians(_SUPPORT_DEG))
+    for p in prims:
+        if p.inliers is not None and abs(float(p.normal[2])) >= cos_h:
+            inlier[np.asarray(p.inliers)] = True
+    if not inlier.any():
+        return inlier
+    top = points[inlier]
+    rest = np.flatnonzero(~inlier)
+    d, i = cKDTree(top).query(points[rest], distance_upper_bound=max(_RIM, noise), workers=-1)
+    near = np.isfinite(d)
+    near[near] = points[rest[near], 2] <= top[i[near], 2] + max(_NOISE, noise)
+    inlier[rest[near]] = True
+    return inlier
+
+
 def _on_support_surfaces(points: np.ndarray, prims: list[Primitive], noise: float) -> np.ndarray:
     """Which points lie on a horizontal support surface (floor, table tops, treads) or its rim.
 
     A point lies on one when it is within ``_RIM`` below to ``_NOISE`` above the plane of a
     primitive within ``_SUPPORT_DEG`` of horizontal (both at least the ground's ``noise``) and
-    inside its boundary polygon grown by ``_RIM``: the surface, the sensor's scatter about it
-    and the top's edge faces, where a hand leaning near the edge touches the top. Shape: (N,).
+    inside its boundary polygon grown by ``_RIM``, or near the primitive's own inliers
+    (:func:`_near_inliers`, for patches whose polygon leaves parts of the surface out): the
+    surface, the sensor's scatter about it and the top's edge faces, where a hand leaning near
+    the edge touches the top. Shape: (N,).
     """
     import shapely
     from shapely.geometry import Polygon
 
-    out = np.zeros(len(points), bool)
+    out = _near_inliers(points, prims, noise)
     cos_h = np.cos(np.radians(_SUPPORT_DEG))
     below, above = max(_RIM, noise), max(_NOISE, noise)
     for p in prims:
