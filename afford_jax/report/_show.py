@@ -282,6 +282,13 @@ def _balls(centres: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return v.reshape(-1, 3).astype(np.float32), _small_index(f.reshape(-1, 3), len(v) * len(uv))
 
 
+def _add_mesh(fig, v: np.ndarray, f: np.ndarray, **style) -> None:
+    """A plotly Mesh3d trace of vertices (V, 3) and triangles (F, 3)."""
+    fig.add_mesh3d(
+        x=v[:, 0], y=v[:, 1], z=v[:, 2], i=f[:, 0], j=f[:, 1], k=f[:, 2], **style
+    )  # fmt: skip
+
+
 def interactive_plan(
     plan: str | Path | dict,
     every: int = 3,
@@ -335,14 +342,9 @@ def interactive_plan(
     for k, s in enumerate(drawn.segs):
         label, group = drawn.label(k), f"pose {drawn.index[k]}"
         if meshes:
-            v, f = _pose_mesh(link_meshes, drawn.fk[k])
-            fig.add_mesh3d(
-                x=v[:, 0],
-                y=v[:, 1],
-                z=v[:, 2],
-                i=f[:, 0],
-                j=f[:, 1],
-                k=f[:, 2],
+            _add_mesh(
+                fig,
+                *_pose_mesh(link_meshes, drawn.fk[k]),
                 color=drawn.colour[k],
                 flatshading=True,
                 name=label,
@@ -364,14 +366,9 @@ def interactive_plan(
                 legendgroup=group,
             )
         if balls is not None:
-            v, f = _balls(balls[0][k], balls[1])
-            fig.add_mesh3d(
-                x=v[:, 0],
-                y=v[:, 1],
-                z=v[:, 2],
-                i=f[:, 0],
-                j=f[:, 1],
-                k=f[:, 2],
+            _add_mesh(
+                fig,
+                *_balls(balls[0][k], balls[1]),
                 color=drawn.colour[k],
                 opacity=0.25,
                 name=f"{group} spheres",
