@@ -35,6 +35,8 @@ def scenario_environment(
     lam: float = 0.5,
     cell_size: float = 0.25,
     field_cell: float = 0.03,
+    max_rise: float = 0.2,
+    max_incline_deg: float = 12.0,
 ) -> Environment:
     """Capture a scenario (name, YAML path or :class:`~afford_jax.scene.Scenario`) with the
     simulated sensor (``seed``) and perceive it.
@@ -42,14 +44,16 @@ def scenario_environment(
     Cached per process by the scenario's content: an edited YAML file is captured again.
     """
     return _environment(
-        _scenario(scenario), int(seed), float(lam), float(cell_size), float(field_cell)
-    )
+        _scenario(scenario), int(seed), float(lam), float(cell_size), float(field_cell),
+        float(max_rise), float(max_incline_deg),
+    )  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)
 def _environment(
-    sc: Scenario, seed: int, lam: float, cell_size: float, field_cell: float
-) -> Environment:
+    sc: Scenario, seed: int, lam: float, cell_size: float, field_cell: float, max_rise: float,
+    max_incline_deg: float,
+) -> Environment:  # fmt: skip
     from afford_jax.scene import capture
 
     return perceive(
@@ -59,6 +63,8 @@ def _environment(
         seed=seed,
         cell_size=cell_size,
         field_cell=field_cell,
+        max_rise=max_rise,
+        max_incline_deg=max_incline_deg,
     )
 
 
@@ -73,18 +79,20 @@ def _cell_size(params: PlannerParams) -> float:
     return max(0.25, float(params.max_cand_dist))
 
 
-def _body_band(env: Environment):
-    """A 2D tree of the scene points at body height above the floor (built once per scene;
-    the points the distance field keeps, so isolated outliers do not count)."""
+def _body_band(env: Environment, z: float):
+    """A 2D tree of the scene points at body height above the ground at height ``z`` (built
+    once per scene and start height; the points the distance field keeps, so isolated
+    outliers do not count)."""
     from scipy.spatial import cKDTree
 
     pts = env.field_points
-    h = pts[:, 2] - env.floor_z
+    h = pts[:, 2] - z
     return cKDTree(pts[(h > _BODY_Z[0]) & (h < _BODY_Z[1]), :2])
 
 
 def _obstacle_reason(env: Environment, start: np.ndarray) -> str | None:
-    tree = derived(env, "body_band", lambda: _body_band(env))
+    z = round(float(start[2]), 3)
+    tree = derived(env, ("body_band", z), lambda: _body_band(env, z))
     n = int(tree.query_ball_point(start[:2], _BODY_RADIUS, return_length=True))
     if n > _BODY_MAX_POINTS:
         return f"start ({start[0]:.2f}, {start[1]:.2f}) is inside an obstacle ({n} scene points in the robot's body column)"
@@ -107,15 +115,25 @@ def plan_in(
         raise ValueError(f"start must be two finite numbers X Y, got {start_xy.tolist()}")
     if not math.isfinite(heading):
         raise ValueError(f"heading must be finite, got {heading}")
+    if not (math.isfinite(float(distance)) and float(distance) > 0):
+        raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
+    ground = env.task_terrain(start_xy)
+    start_z = ground.start_z if math.isfinite(ground.start_z) else env.floor_z
     task = Task(
-        start=np.array([start_xy[0], start_xy[1], env.floor_z]),
+        start=np.array([start_xy[0], start_xy[1], start_z]),
         heading=float(heading),
         distance=float(distance),
     )
-    if not (math.isfinite(task.distance) and task.distance > 0):
-        raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
+    reason = None
+    if not math.isfinite(ground.start_z):
+        reason = (
+            f"no walkable ground within 0.3 m of the start ({start_xy[0]:.2f}, {start_xy[1]:.2f}) "
+            "(start off the captured ground, or on a surface steeper than "
+            f"max_incline_deg={params.max_incline_deg:g})"
+        )
     # With the collision test on, the kernel checks the start pose's whole body instead.
-    reason = _obstacle_reason(env, task.start) if params.collision_margin < 0 else None
+    if reason is None and params.collision_margin < 0:
+        reason = _obstacle_reason(env, task.start)
     if reason is not None:
         return Plan(
             task=task,
@@ -139,7 +157,10 @@ def plan_scenario(
     ``distance`` (default: its first distance)."""
     params = params or PlannerParams()
     sc = _scenario(scenario)
-    env = scenario_environment(sc, seed, params.lam, _cell_size(params), params.field_cell)
+    env = scenario_environment(
+        sc, seed, params.lam, _cell_size(params), params.field_cell, params.max_rise,
+        params.max_incline_deg,
+    )  # fmt: skip
     d = float(sc.distances[0] if distance is None else distance)
     from afford_jax.planner._source import scenario_source
 
@@ -175,6 +196,8 @@ def plan_cloud(
         seed=seed,
         cell_size=_cell_size(params),
         field_cell=params.field_cell,
+        max_rise=params.max_rise,
+        max_incline_deg=params.max_incline_deg,
     )
     plan = plan_in(env, start_xy, math.radians(heading_deg), distance, params)
     plan.scene_source = source

@@ -23,6 +23,7 @@ from afford_jax.affordance import GridIndex, ranked_query
 from afford_jax.collision import DistanceField, PairBlocks, RobotSpheres, body_clearance
 from afford_jax.ngram import NgramTables, score_next
 from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
+from afford_jax.terrain import TerrainMap, terrain_height
 
 _HANDS = 2  # end effectors 0, 1 are hands (LH, RH); 2, 3 feet (LF, RF)
 
@@ -42,7 +43,7 @@ class KernelData:
     support: jax.Array
     """Contact end effectors of each configuration pose (EE_NAMES order). Shape: (P, 4)."""
     root_height: jax.Array
-    """Root link height above the floor for each configuration pose. Shape: (P,)."""
+    """Root link height above the ground under its supporting feet, per configuration pose. Shape: (P,)."""
     successors: jax.Array
     """Successor poses considered after each pose, -1 padded; row P (``<s>``) holds the start pose. Shape: (P + 1, S)."""
     translation: jax.Array
@@ -54,7 +55,7 @@ class KernelData:
     foot_index: GridIndex
     """Support index for feet."""
     start: jax.Array
-    """Floor point below the root at distance 0. Shape: (3,)."""
+    """Ground point below the root at distance 0. Shape: (3,)."""
     direction: jax.Array
     """Unit path direction. Shape: (3,)."""
     root_quat: jax.Array
@@ -70,6 +71,8 @@ class KernelData:
     ground: jax.Array
     """How far a swing foot's spheres may reach into the ground: the sphere model's tolerance
     plus the ground's noise in the cloud, metres. Shape: ()."""
+    terrain: TerrainMap
+    """Walkable heights of the task's region (afford_jax.terrain): where feet stand."""
 
 
 @jdc.pytree_dataclass
@@ -258,6 +261,29 @@ def _candidates(data: KernelData, ee_pos: jax.Array, ask: jax.Array, radius, m: 
     return join(hp, fp, 3), join(he, fe), join(hm, fm)
 
 
+def place_on_terrain(terrain: TerrainMap, base: jax.Array, foot_offset: jax.Array, foot_support):
+    """Ground height a pose stands on: the highest ground under its feet.
+
+    base: (B, 3) the point on the path under the root; foot_offset: (B, 2, 3) the feet's
+    contact points relative to the root; foot_support: (B, 2). A supporting foot counts the
+    walkable height under its contact point, a swing foot the highest walkable height within
+    ``SWING_REACH`` of it (afford_jax.terrain), so that it clears the next tread. The root goes
+    ``root_height`` above the returned height; a supporting foot on lower ground reaches down
+    to it by leg IK (a tread below, the far end of a ramp). Returns that height (B,), the
+    walkable height under each foot (B, 2; NaN where none) and whether every supporting foot
+    has walkable ground under it (B,). A pose whose feet see no ground stands on the ground
+    under its root.
+    """
+    foot_xy = base[:, None, :2] + foot_offset[..., :2]
+    h_feet = terrain_height(terrain, foot_xy)  # (B, 2)
+    h_swing = terrain_height(terrain, foot_xy, channel=1)
+    h = jnp.where(foot_support, h_feet, h_swing)
+    h_max = jnp.max(jnp.where(jnp.isfinite(h), h, -jnp.inf), axis=1)
+    h_ref = jnp.where(jnp.isfinite(h_max), h_max, terrain_height(terrain, base[:, :2]))
+    ok = jnp.isfinite(h_ref) & jnp.all(~foot_support | jnp.isfinite(h_feet), axis=1)
+    return jnp.where(ok, h_ref, base[:, 2]), h_feet, ok
+
+
 def validate_poses(
     data: KernelData,
     pose: jax.Array,
@@ -281,19 +307,25 @@ def validate_poses(
     """
     b = pose.shape[0]
     q0 = data.q[pose]  # (B, n_q)
-    support = data.support[pose] & active[:, None]  # (B, 4)
     base = data.start[None, :] + distance[:, None] * data.direction[None, :]
-    root_pos = base.at[:, 2].add(data.root_height[pose])
+    # The pose's contact points relative to its root: the root is a translation of the pose's
+    # own frame (one orientation per task), so FK of the placed pose is this offset moved.
+    offset = _quat_rotate_rows(data.root_quat, data.contact_local[pose])  # (B, 4, 3)
+    h_ref, h_feet, ground_ok = place_on_terrain(
+        data.terrain, base, offset[:, _HANDS:], data.support[pose][:, _HANDS:]
+    )
+    support = data.support[pose] & (active & ground_ok)[:, None]  # (B, 4)
+    root_pos = jnp.concatenate([base[:, :2], (h_ref + data.root_height[pose])[:, None]], axis=1)
     root = jnp.concatenate([root_pos, jnp.broadcast_to(data.root_quat, (b, 4))], axis=1)
-
-    # FK of the placed pose: the root is a translation of the pose's own frame (one orientation
-    # per task), so the contact points are the pose's root-frame points moved by it.
-    ee_pos = root_pos[:, None, :] + _quat_rotate_rows(data.root_quat, data.contact_local[pose])
+    ee_pos = root_pos[:, None, :] + offset
+    # A supporting foot looks for support on the ground under it (a tread below the one the
+    # root stands over); the leg's IK takes up the difference.
+    query = ee_pos.at[:, _HANDS:, 2].add(jnp.where(jnp.isfinite(h_feet), h_feet - h_ref[:, None], 0.0))
     radius = jnp.asarray(max_cand_dist, jnp.float32)
     m = n_candidates
     # The best-ranked candidate of every contact first (a reduction); the full ranking only for
     # the contacts whose best candidate IK cannot reach.
-    best_pos, best_e, best_ok = _candidates(data, ee_pos, support, radius, 1)
+    best_pos, best_e, best_ok = _candidates(data, query, support, radius, 1)
     # IK of the sorted loop (Algorithm 3, lines 21-28) in two passes over compacted lanes:
     # every contact tries its best-ranked candidate; contacts whose best failed try the
     # others. The answer is the best-ranked candidate whose IK converges, as in the loop.
@@ -326,7 +358,7 @@ def validate_poses(
     )
     retry = need & ~conv0
     if m > 1:
-        cand_pos, cand_e, cand_ok = _candidates(data, ee_pos, retry.reshape(b, 4), radius, m)
+        cand_pos, cand_e, cand_ok = _candidates(data, query, retry.reshape(b, 4), radius, m)
         # Rank 0 of the full ranking is the candidate already tried.
         cand_pos = cand_pos.at[:, 0].set(best_pos[:, 0])
         cand_e = cand_e.at[:, 0].set(best_e[:, 0])
@@ -358,7 +390,7 @@ def validate_poses(
     pose_of = jnp.repeat(jnp.arange(b), 4)[:, None]
     q_ref = q0.at[pose_of, slot].set(qc_sel, mode="drop")
     found = found.reshape(b, 4)
-    reached = active & jnp.all(~support | found, axis=1)
+    reached = active & ground_ok & jnp.all(~support | found, axis=1)
     init = (
         jnp.ones(b, bool),
         jnp.full(b, jnp.inf, q0.dtype),

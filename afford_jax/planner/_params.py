@@ -16,7 +16,7 @@ class PlannerParams:
     is static: a negative margin compiles the kernel without the collision test).
     Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, ``stall_iterations``, caps.
     Static (shape the kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
-    Perception: ``lam``, ``field_cell``.
+    Perception: ``lam``, ``field_cell``, ``max_rise``, ``max_incline_deg``.
     """
 
     prune_thresh: float = 0.3
@@ -54,6 +54,10 @@ class PlannerParams:
     afford_jax.collision); negative: no collision test."""
     field_cell: float = 0.03
     """Cell of the scene's distance field, metres (perception)."""
+    max_rise: float = 0.2
+    """Highest step up or down between walkable surfaces, metres (perception: afford_jax.terrain)."""
+    max_incline_deg: float = 12.0
+    """Steepest walkable slope, degrees (perception: afford_jax.terrain)."""
     stall_iterations: int = 3000
     """The search ends as blocked when this many iterations pass without a pose farther
     along the path than the farthest so far."""
@@ -82,6 +86,8 @@ class PlannerParams:
             "threads": isinstance(self.threads, int) and self.threads >= 0,
             "collision_margin": math.isfinite(self.collision_margin),
             "field_cell": 0.005 <= self.field_cell <= 0.2,
+            "max_rise": 0.0 <= self.max_rise <= 0.5,
+            "max_incline_deg": 0.0 <= self.max_incline_deg <= 30.0,
             "stall_iterations": isinstance(self.stall_iterations, int)
             and self.stall_iterations >= 1,
             "successors": self.successors in ("observed", "all"),

@@ -21,6 +21,7 @@ from afford_jax.posemodel import (
 )
 from afford_jax.robot import Robot
 from afford_jax.scene import Primitive, extract_primitives, find_floor
+from afford_jax.terrain import TaskTerrain, TerrainLayers, build_terrain, task_terrain
 
 START_POSE = "LFRF_1"
 
@@ -53,6 +54,15 @@ class Environment:
     """Which of ``field_points`` lie off horizontal support surfaces. Shape: (M,)."""
     ground_noise: float = 0.0
     """Spread of the cloud's points about the floor plane (2.5 robust sigmas), metres."""
+    terrain: TerrainLayers | None = field(default=None, repr=False)
+    """The walkable surfaces (floors, treads, landings, ramps) and their connectivity."""
+
+    def task_terrain(self, start_xy) -> TaskTerrain:
+        """The walkable region under ``start_xy`` as the kernel's height map (cached per start)."""
+        from afford_jax._identity_cache import derived
+
+        key = ("task_terrain", float(start_xy[0]), float(start_xy[1]))
+        return derived(self, key, lambda: task_terrain(self.terrain, np.asarray(start_xy, float)))
 
 
 def perceive(
@@ -64,9 +74,12 @@ def perceive(
     seed: int = 0,
     primitives: list[Primitive] | None = None,
     field_cell: float = 0.03,
+    max_rise: float = 0.2,
+    max_incline_deg: float = 12.0,
 ) -> Environment:
-    """Primitives, support affordances for hands and feet, their grid indices, and the scene's
-    distance field (cell ``field_cell``) over the body's height band above the floor."""
+    """Primitives, support affordances for hands and feet, their grid indices, the walkable
+    terrain (steps up to ``max_rise``, slopes up to ``max_incline_deg``) and the scene's
+    distance field (cell ``field_cell``) over the body's height band above the walkable ground."""
     points = np.asarray(points, dtype=np.float64)
     t0 = time.perf_counter()
     prims = extract_primitives(points, seed=seed) if primitives is None else primitives
@@ -80,6 +93,11 @@ def perceive(
     foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size, bucket=True)
     index_s = time.perf_counter() - t0
     floor_z = float(floor.centroid[2])
+    t0 = time.perf_counter()
+    terrain = build_terrain(prims, max_rise=max_rise, max_incline_deg=max_incline_deg)
+    terrain_s = time.perf_counter() - t0
+    # The body's band reaches above the highest ground of the floor's walkable region.
+    top = _region_top(terrain, floor)
     noise = _ground_noise(points, floor_z)
     support = _on_support_surfaces(points, prims, noise)
     t0 = time.perf_counter()
@@ -90,7 +108,7 @@ def perceive(
     dfield, fstats = build_distance_field(
         points[keep],
         cell=field_cell,
-        z_range=(floor_z - _FIELD_BELOW, floor_z + _FIELD_ABOVE),
+        z_range=(floor_z - _FIELD_BELOW, max(floor_z, top) + _FIELD_ABOVE),
         subsets=[np.ones(int(keep.sum()), bool), ~support[keep]],
         outliers=False,
     )
@@ -109,6 +127,8 @@ def perceive(
         "field_cell": fstats["cell"],
         "field_outliers": fstats["outliers_dropped"],
         "ground_noise": noise,
+        "terrain_s": terrain_s,
+        "terrain_cells": terrain.stats["terrain_cells"],
     }
     return Environment(
         name=name,
@@ -125,7 +145,21 @@ def perceive(
         field_points=points[keep],
         field_off_support=~support[keep],
         ground_noise=noise,
+        terrain=terrain,
     )
+
+
+def _region_top(terrain: TerrainLayers, floor: Primitive) -> float:
+    """Highest walkable height connected to the floor primitive (its centroid's cell)."""
+    lab = terrain.label
+    ij = terrain.cell_of(floor.centroid[:2])
+    ny, nx = terrain.shape
+    if not (0 <= ij[0] < nx and 0 <= ij[1] < ny):
+        return float(floor.centroid[2])
+    comp = lab[ij[1], ij[0], 0]
+    if comp < 0:
+        return float(floor.centroid[2])
+    return float(np.max(terrain.height[lab == comp]))
 
 
 # A point lies on a surface when at least this many other points lie within the radius below

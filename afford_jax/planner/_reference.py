@@ -5,7 +5,9 @@ vocabulary, n-gram model, translation table, support clouds) and reads as the
 pseudocode does: a ``heapq`` of paths, a Python loop over successor poses,
 scipy's ``cKDTree.query_ball_point`` for the radius search, a Python
 ``sorted`` of the scored candidates, the n-gram model's own ``logprob`` and
-the scalar IK (batch of one) per candidate. It is the oracle for the exact
+the scalar IK (batch of one) per candidate. Poses stand on the task's terrain by the
+kernel's rule (the highest ground under the feet, read from the same cells) and feet rank
+the task's footing (afford_jax.planner._footing), as in the kernel. It is the oracle for the exact
 mode of :func:`afford_jax.planner.plan_path` and the baseline of its speed-up.
 
 Like the kernel, it ranks every support point within ``maxCandDist`` by
@@ -29,8 +31,23 @@ from afford_jax.planner._kernel import TUCK
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
-from afford_jax.planner._search import _pose_spheres, heap_key
+from afford_jax.planner._footing import task_footing
+from afford_jax.planner._search import _model_arrays, _pose_spheres, heap_key
 from afford_jax.robot import EE_NAMES
+
+
+class _Cloud:
+    __slots__ = ("points", "expectation")
+
+    def __init__(self, points, expectation):
+        self.points, self.expectation = points, expectation
+
+
+def _rotate_f32(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """The kernel's ``_quat_rotate_rows`` in float32 numpy."""
+    w, xyz = quat[0], quat[1:]
+    t = np.float32(2.0) * np.cross(np.broadcast_to(xyz, v.shape), v)
+    return (v + w * t + np.cross(np.broadcast_to(xyz, v.shape), t)).astype(np.float32)
 
 
 class _Path:
@@ -60,27 +77,49 @@ class ReferencePlanner:
             self.ground = float(np.float32(self.spheres.tolerance + env.ground_noise))
         self.collision_checks = self.collision_rejected = 0
 
+    def _use_task(self, task: Task) -> None:
+        """The task's terrain, foot support and the kernel's contact offsets (float32)."""
+        from afford_jax.planner._search import _terrain_map
+
+        self._task = task
+        self._terrain = _terrain_map(self.env, task)
+        footing = task_footing(self.env, task.heading, self.params.collision_margin)
+        self.clouds["foot"] = _Cloud(footing.points, footing.expectation)
+        self.trees["foot"] = cKDTree(footing.points)
+        arrays = _model_arrays(self.model, self.params.successors)
+        root7 = self.model.robot.root_pose(np.zeros(3), task.heading)
+        self._offset = _rotate_f32(np.asarray(root7[3:], np.float32), np.asarray(arrays["contact_local"]))
+
     # -- Algorithm 3 -------------------------------------------------------------------------
     def validate_pose(self, pose: int, distance: float, task: Task):
         robot, vocab, p = self.model.robot, self.model.vocab, self.params
-        base = np.asarray(task.start, float) + distance * task.direction
+        if getattr(self, "_task", None) is not task:
+            self._use_task(task)
+        placed = self._place(pose, distance, task)
+        if placed is None:
+            return None  # a supporting foot has no walkable ground under it
+        base, h_ref, h_feet = placed
         root = robot.root_pose(
-            base + np.array([0.0, 0.0, float(vocab.root_height[pose])]), task.heading
+            np.array([base[0], base[1], h_ref + float(vocab.root_height[pose])]), task.heading
         )
         q = np.asarray(vocab.q[pose], np.float32).copy()
         ee_pos = robot.contact_points(q[None], root[None])[0]  # forward kinematics, (4, 3)
+        query = ee_pos.copy()
+        for f in range(2):  # a supporting foot looks for support on the ground under it
+            if np.isfinite(h_feet[f]):
+                query[2 + f, 2] += h_feet[f] - h_ref
         contacts, beliefs = {}, {}
         for e, ee in enumerate(EE_NAMES):
             if not vocab.support[pose, e]:
                 continue
             kind = "hand" if e < 2 else "foot"
             cloud, tree = self.clouds[kind], self.trees[kind]
-            near = tree.query_ball_point(ee_pos[e], p.max_cand_dist)
+            near = tree.query_ball_point(query[e], p.max_cand_dist)
             if not near:
                 return None  # no support affordance found
             near = np.asarray(sorted(near))
             d = np.linalg.norm(
-                cloud.points[near].astype(np.float32) - ee_pos[e].astype(np.float32), axis=1
+                cloud.points[near].astype(np.float32) - query[e].astype(np.float32), axis=1
             )
             keep = d <= np.float32(p.max_cand_dist)
             near, d = near[keep], d[keep]
@@ -139,6 +178,29 @@ class ReferencePlanner:
                 return None  # the body collides
             clear = (body, nearest)
         return q, contacts, beliefs, root, clear
+
+    def _place(self, pose: int, distance: float, task: Task):
+        """The kernel's placement (``place_on_terrain``) in float32 numpy: the path point
+        under the root, the ground height the pose stands on and the walkable height under
+        each foot; None when a supporting foot has none."""
+        from afford_jax.terrain import terrain_height_np
+
+        f32 = np.float32
+        start = np.asarray(task.start, f32)
+        base = start + f32(distance) * np.asarray(task.direction, f32)
+        off = self._offset[pose, 2:]  # (2, 3) feet relative to the root
+        xy = base[None, :2] + off[:, :2]
+        h_feet = terrain_height_np(self._terrain, xy, 0)
+        h_swing = terrain_height_np(self._terrain, xy, 1)
+        sup = np.asarray(self.model.vocab.support[pose, 2:], bool)
+        h = np.where(sup, h_feet, h_swing)
+        if np.isfinite(h).any():
+            h_ref = float(np.max(h[np.isfinite(h)]))
+        else:
+            h_ref = float(terrain_height_np(self._terrain, base[None, :2], 0)[0])
+        if not np.isfinite(h_ref) or np.any(sup & ~np.isfinite(h_feet)):
+            return None
+        return base.astype(float), float(f32(h_ref)), h_feet.astype(float)
 
     def _tuck(self, q, root, ee_pos, in_contact, task):
         """``q`` with each free hand moved ``TUCK`` towards the body by IK (None: none moved)."""
@@ -204,6 +266,7 @@ class ReferencePlanner:
         if not (math.isfinite(task.distance) and task.distance > 0):
             raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
         t0 = time.perf_counter()
+        self._use_task(task)
         stats = dict(self.env.stats, iterations=0, validations=0)
         self.validations = 0
 

@@ -24,6 +24,7 @@ import numpy as np
 
 from afford_jax._identity_cache import derived
 from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
+from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
@@ -164,13 +165,22 @@ def kernel_data(
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
+        terrain=_terrain_map(env, task),
         ground=_f32(_pose_spheres(model).tolerance + env.ground_noise),
         hand_index=env.hand_index,
-        foot_index=env.foot_index,
+        foot_index=task_footing(env, task.heading, params.collision_margin).index,
         start=_f32(task.start),
         direction=_f32(task.direction),
         root_quat=_f32(root7[3:]),
     )
+
+
+def _terrain_map(env: Environment, task: Task):
+    from afford_jax.terrain import empty_terrain
+
+    if env.terrain is None:
+        return empty_terrain()
+    return env.task_terrain(task.start[:2]).map
 
 
 def _limb_chains_impl(arrays, q, ee):
@@ -574,6 +584,11 @@ def _trace(nodes: _Nodes, node: int, model: PoseModel, spheres) -> list[PlanPose
     return out
 
 
+# A terrain blockage explains a failed search when it lies at most this far beyond the
+# farthest valid pose (the feet reach about half a stride ahead of the root), metres.
+_BLOCK_AHEAD = 0.8
+
+
 class _Progress:
     """How far the search got along the path, and the farthest pose the collision test refused."""
 
@@ -607,6 +622,13 @@ class _Progress:
             out += f"; blocked at {d:.2f} m: pose {model.names[pose]} collides, " + _collision_text(
                 env, model, spheres, q, root, sphere
             )
+        if env.terrain is not None:
+            from afford_jax.terrain import blockage
+
+            # Where the walkable ground ends within a stride of the farthest pose, and why.
+            ahead = blockage(env.task_terrain(task.start[:2]), task.start, task.direction, task.distance)
+            if ahead is not None and ahead[0] <= self.distance + _BLOCK_AHEAD:
+                out += "; " + ahead[1]
         return out
 
 

@@ -32,6 +32,7 @@ from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
     SCENARIO_NAMES,
     Box,
+    Stairs,
     Hallway,
     Ramp,
     Scenario,
@@ -47,6 +48,7 @@ __all__ = [
     "CLOUD_SUFFIXES",
     "SCENARIO_NAMES",
     "Box",
+    "Stairs",
     "CloudInfo",
     "Hallway",
     "Primitive",

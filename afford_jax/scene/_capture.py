@@ -67,7 +67,8 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
                 continue
             along = max(along, lo)
         p = start + d * along
-        p = np.array([p[0], p[1], z_eye])
+        # The sensor is carried at eye height over the ground under the station (stairs, ramps).
+        p = np.array([p[0], p[1], z_eye + float(scenario.ground_height(p[:2])) - scenario.floor_z])
         views.append(look_view(p, h, s.pitch_deg))
         views.append(look_view(p, h + s.side_yaw_deg, s.side_pitch_deg))
         views.append(look_view(p, h - s.side_yaw_deg, s.side_pitch_deg))
@@ -78,16 +79,17 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
         axis = np.array([math.cos(a), math.sin(a), 0.0])
         n_ov = max(1, math.ceil(t.size[0] / 0.9))
         for k in range(n_ov):
-            c = np.array([t.center[0], t.center[1], scenario.floor_z])
+            base = scenario.table_base(t)
+            c = np.array([t.center[0], t.center[1], base])
             c = c + axis * t.size[0] * ((k + 0.5) / n_ov - 0.5)
             along = (c - start) @ d
             lat = (c - start) @ left
             foot = start + d * along  # the point's foot on the path line
             eye = np.array(
-                [foot[0], foot[1], scenario.floor_z + max(s.overview_height, t.height + 0.6)]
+                [foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)]
             )
             yaw = h + (90.0 if lat >= 0 else -90.0)
-            dz = eye[2] - (scenario.floor_z + t.height)
+            dz = eye[2] - (base + t.height)
             pitch = math.degrees(math.atan2(dz, max(abs(lat), 1e-3)))
             views.append(look_view(eye, yaw, min(pitch, 80.0)))
     return views

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import trimesh
 
-from afford_jax.scene._scenario import Box, Hallway, Ramp, Scenario, Table
+from afford_jax.scene._scenario import Box, Hallway, Ramp, Scenario, Stairs, Table
 
 
 def _box(size, center, yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> trimesh.Trimesh:
@@ -95,6 +95,20 @@ def _ramp_part(r: Ramp) -> trimesh.Trimesh:
     return _box((length, width, thick), centre, r.yaw_deg, r.slope_deg)
 
 
+def _stairs_part(st: Stairs, floor_z: float) -> trimesh.Trimesh:
+    """Solid blocks from the floor up to each step's tread and to the landing."""
+    a = math.radians(st.yaw_deg)
+    u = np.array([math.cos(a), math.sin(a), 0.0])
+    start = np.array([st.start[0], st.start[1], floor_z])
+    blocks = []
+    for lo, hi, top in st.blocks():
+        if top <= 0:
+            continue
+        centre = start + u * (lo + hi) / 2 + [0.0, 0.0, top / 2]
+        blocks.append(_box((hi - lo, st.width, top), centre, st.yaw_deg))
+    return trimesh.util.concatenate(blocks)
+
+
 def _box_part(b: Box) -> trimesh.Trimesh:
     return _box(b.size, b.center, b.yaw_deg)
 
@@ -104,12 +118,14 @@ def scene_parts(scenario: Scenario) -> dict[str, trimesh.Trimesh]:
     parts = _hallway_parts(scenario.hallway, scenario.floor_z)
     for t in scenario.tables:
         parts[f"table:{t.name}"] = trimesh.util.concatenate(
-            _table_parts(t, scenario.floor_z, scenario.start_point, scenario.direction)
+            _table_parts(t, scenario.table_base(t), scenario.start_point, scenario.direction)
         )
     for i, r in enumerate(scenario.ramps):
         parts[f"ramp:{i}"] = _ramp_part(r)
     for i, b in enumerate(scenario.boxes):
         parts[f"box:{i}"] = _box_part(b)
+    for i, st in enumerate(scenario.stairs):
+        parts[f"stairs:{i}"] = _stairs_part(st, scenario.floor_z)
     return parts
 
 

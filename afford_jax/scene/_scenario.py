@@ -96,6 +96,9 @@ class Table(_Strict):
     """Side of the square legs, metres."""
     leg_inset: NonNeg = 0.06
     """Distance of the legs' outer faces from the top's edges, metres."""
+    base_z: float | None = None
+    """Height of the ground the table stands on (a landing, a platform), metres; default the
+    floor (``floor_z``). ``height`` is measured from it."""
 
 
 class Ramp(_Strict):
@@ -109,6 +112,63 @@ class Ramp(_Strict):
     """Inclination: the surface rises along +length by this angle, degrees."""
     yaw_deg: float = 0.0
     """Direction of the ramp's length axis, degrees from +x."""
+
+
+class Stairs(_Strict):
+    """A flight of solid steps up from the ground and a landing at its top (``steps = 0``: a
+    platform; ``steps = 1``: a single step onto a platform).
+
+    Step ``k`` (1..steps) covers ``[(k - 1) run, k run)`` along ``yaw_deg`` from ``start`` and
+    rises to ``base_z + k * rise``; the landing continues at the top height for ``landing``
+    metres. Every step is a solid block down to the floor, so risers are walls.
+    """
+
+    start: Vec2
+    """Foot of the first riser on the flight's centre line (x, y), metres."""
+    yaw_deg: float = 0.0
+    """Direction the flight climbs, degrees from +x."""
+    width: Pos
+    """Width of the steps and the landing, metres."""
+    rise: Annotated[float, Field(gt=0.0, le=1.0)] = 0.15
+    """Height of each step, metres."""
+    run: Pos = 0.3
+    """Depth of each tread, metres."""
+    steps: Annotated[int, Field(ge=0, le=50)] = 1
+    """Number of steps below the landing."""
+    landing: NonNeg = 1.0
+    """Length of the landing at the top, metres."""
+    base_z: float = 0.0
+    """Height above ``floor_z`` of the ground the flight starts from, metres."""
+
+    @pydantic.model_validator(mode="after")
+    def _nonempty(self):
+        if self.steps == 0 and self.landing <= 0:
+            raise ValueError("stairs need at least one step or a landing")
+        return self
+
+    def blocks(self) -> list[tuple[float, float, float]]:
+        """(along from, along to, top height above ``floor_z``) of each step and the landing."""
+        out = [
+            ((k - 1) * self.run, k * self.run, self.base_z + k * self.rise)
+            for k in range(1, self.steps + 1)
+        ]
+        if self.landing > 0:
+            top = self.base_z + self.steps * self.rise
+            out.append((self.steps * self.run, self.steps * self.run + self.landing, top))
+        return out
+
+    def top_at(self, xy: np.ndarray) -> np.ndarray:
+        """Height above ``floor_z`` of the stairs' top surface over points ``xy`` (..., 2);
+        NaN off the stairs. Shape: (...)."""
+        a = math.radians(self.yaw_deg)
+        u = np.array([math.cos(a), math.sin(a)])
+        v = np.array([-u[1], u[0]])
+        rel = np.asarray(xy, float)[..., :2] - np.asarray(self.start)
+        along, side = rel @ u, rel @ v
+        out = np.full(along.shape, np.nan)
+        for lo, hi, top in self.blocks():
+            out = np.where((along >= lo) & (along < hi) & (np.abs(side) <= self.width / 2), top, out)
+        return out
 
 
 class Box(_Strict):
@@ -188,15 +248,17 @@ class Scenario(_Strict):
     """Inclined slabs."""
     boxes: tuple[Box, ...] = ()
     """Solid boxes."""
+    stairs: tuple[Stairs, ...] = ()
+    """Steps, flights of stairs and platforms (walkable, unlike boxes)."""
     sensor: SensorConfig = SensorConfig()
     """Simulated capture settings."""
 
     @pydantic.model_validator(mode="after")
     def _scene_size(self):
-        n = len(self.tables) + len(self.ramps) + len(self.boxes)
+        n = len(self.tables) + len(self.ramps) + len(self.boxes) + len(self.stairs)
         if n > MAX_SCENE_OBJECTS:
             raise ValueError(
-                f"{n:,} tables, ramps and boxes; at most {MAX_SCENE_OBJECTS} are supported"
+                f"{n:,} tables, ramps, boxes and stairs; at most {MAX_SCENE_OBJECTS} are supported"
             )
         return self
 
@@ -211,6 +273,22 @@ class Scenario(_Strict):
         """Path start on the floor (x, y, floor_z). Shape: (3,)."""
         return np.array([self.start[0], self.start[1], self.floor_z])
 
+    def ground_height(self, xy) -> np.ndarray:
+        """World height of the walkable ground over points ``xy`` (..., 2): the highest of the
+        floor, the stairs' treads and landings and the ramps' surfaces there (boxes are
+        obstacles, not ground). Shape: (...)."""
+        xy = np.asarray(xy, float)[..., :2]
+        out = np.zeros(xy.shape[:-1])
+        for st in self.stairs:
+            out = np.fmax(out, st.top_at(xy))
+        for r in self.ramps:
+            out = np.fmax(out, _ramp_top(r, xy) - self.floor_z)
+        return self.floor_z + out
+
+    def table_base(self, t: Table) -> float:
+        """World height of the ground table ``t`` stands on."""
+        return self.floor_z + (0.0 if t.base_z is None else t.base_z)
+
     def ground_truth_tops(self) -> list[dict]:
         """One record per table top: ``name``, ``center`` (3,) world centre of the top surface,
         ``size`` (2,) length and depth, ``height`` above the floor, ``z`` world height, ``area`` m^2,
@@ -224,7 +302,7 @@ class Scenario(_Strict):
             rel = corners - self.start_point[:2]
             lat = rel @ left[:2]
             near = 0.0 if lat.min() <= 0.0 <= lat.max() else float(np.min(np.abs(lat)))
-            c = np.array([t.center[0], t.center[1], self.floor_z + t.height])
+            c = np.array([t.center[0], t.center[1], self.table_base(t) + t.height])
             out.append(
                 {
                     "name": t.name,
@@ -239,6 +317,19 @@ class Scenario(_Strict):
                 }
             )
         return out
+
+
+def _ramp_top(r: Ramp, xy: np.ndarray) -> np.ndarray:
+    """World height of a ramp's top surface over points ``xy`` (..., 2); NaN off it."""
+    length, width, _ = r.size
+    a, sl = math.radians(r.yaw_deg), math.radians(r.slope_deg)
+    u = np.array([math.cos(a), math.sin(a)])
+    v = np.array([-u[1], u[0]])
+    rel = xy - np.asarray(r.center[:2])
+    along, side = rel @ u, rel @ v
+    half = 0.5 * length * math.cos(sl)
+    z = r.center[2] + along * math.tan(sl)
+    return np.where((np.abs(along) <= half) & (np.abs(side) <= width / 2), z, np.nan)
 
 
 def _table_corners(t: Table) -> np.ndarray:
