@@ -5,10 +5,17 @@ Stages (one sub-package each): ``robot`` (URDF as arrays, FK, batched IK),
 (Dempster-Shafer belief functions, support point cloud, grid index),
 ``posemodel`` (pose vocabulary, demonstrations, n-gram model) and ``planner``
 (Algorithms 1-3).
+
+Importing the package changes no process-wide setting: JAX keeps its defaults and no
+folder is created. :func:`configure` applies the settings the planner is tuned for
+(inline CPU dispatch, a persistent compilation cache); the ``afford-jax`` command calls it,
+and a notebook or program calls it first, before any JAX computation.
 """
 
-from afford_jax._jax_setup import configure as _configure
+from __future__ import annotations
 
-_configure()
+from afford_jax._jax_setup import configure
+
+__all__ = ["__version__", "configure"]
 
 __version__ = "0.1.0"

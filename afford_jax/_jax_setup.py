@@ -1,19 +1,12 @@
-"""JAX process settings shared by every entry point.
+"""JAX process settings the planner is tuned for: :func:`configure` (``afford_jax.configure``).
 
-CPU compilation is slow, so compiled kernels are kept in JAX's persistent
-compilation cache (``$AFFORD_JAX_CACHE``, default ``~/.cache/afford_jax/xla``).
-Set ``AFFORD_JAX_CACHE=off`` to disable it. A cache folder that cannot be used (a file
-stands there, it is not writable, there is no home directory) is reported in one warning on
-stderr and the process runs without the persistent cache.
+Nothing here runs at import: a program that imports afford_jax keeps JAX's defaults until it
+calls :func:`configure` (what it sets and why: its docstring). The ``afford-jax`` command calls
+it before a verb runs; a notebook or a program calls it first, before any JAX computation.
 
-CPU computations run inline in the calling thread (``jax_cpu_enable_async_dispatch``
-off) unless ``JAX_CPU_ENABLE_ASYNC_DISPATCH`` is set: the planner reads every
-kernel's answer at once, so asynchronous dispatch only adds a hand-over to a pool
-thread per call. Replayed expansion-kernel calls of a search (scenario_1a, 2 m,
-frontier 8; best of three), asynchronous against inline: 500 against 578 calls/s
-from one thread, 898 against 1,510 from two, 1,229 against 1,533 from four. The
-setting takes effect only if the CPU backend has not started yet (importing
-afford_jax first ensures that).
+Inline dispatch, measured: replayed expansion-kernel calls of a search (scenario_1a, 2 m,
+frontier 8; best of three), asynchronous against inline: 500 against 578 calls/s from one
+thread, 898 against 1,510 from two, 1,229 against 1,533 from four.
 """
 
 from __future__ import annotations
@@ -21,21 +14,69 @@ from __future__ import annotations
 import os
 import sys
 import tempfile
+import threading
+import warnings
 from pathlib import Path
 
-import jax
-
 _DONE = False
+_LOCK = threading.Lock()
 
 
 def configure() -> None:
-    """Inline CPU dispatch and the persistent compilation cache, once per process."""
+    """Apply the JAX settings afford_jax is tuned for; once per process, later calls do nothing.
+
+    Sets, process-wide:
+
+    - ``jax_cpu_enable_async_dispatch = False`` (unless the environment sets
+      ``JAX_CPU_ENABLE_ASYNC_DISPATCH``): CPU kernels run inline in the calling thread. The
+      planner reads every kernel's answer at once, so asynchronous dispatch only adds a
+      hand-over to a pool thread per call.
+    - the persistent compilation cache in ``$AFFORD_JAX_CACHE`` (default
+      ``~/.cache/afford_jax/xla``, created if missing; ``off`` disables it), caching even
+      quick compiles: on CPU, start-up time is dominated by compiling many small kernels. A
+      folder that cannot be used is reported in one warning on stderr and no cache is set.
+
+    Importing afford_jax changes none of these; the ``afford-jax`` command calls this before
+    a verb runs, and a notebook or program that wants the same behaviour calls it first. Call
+    it before any JAX computation: the CPU backend reads the dispatch setting when it starts
+    (at the first array or computation). Called later, it warns (``RuntimeWarning``) that
+    the dispatch setting cannot take effect; the compilation cache still does.
+    """
     global _DONE
-    if _DONE:
-        return
-    _DONE = True
-    if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
-        jax.config.update("jax_cpu_enable_async_dispatch", False)
+    with _LOCK:
+        if _DONE:
+            return
+        _DONE = True
+        import jax
+
+        if "JAX_CPU_ENABLE_ASYNC_DISPATCH" not in os.environ:
+            if _backend_started() and jax.config.read("jax_cpu_enable_async_dispatch"):
+                warnings.warn(
+                    "afford_jax.configure() was called after JAX's CPU backend started: "
+                    "jax_cpu_enable_async_dispatch=False takes effect only in a new process "
+                    "that calls configure() before any JAX computation",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
+            jax.config.update("jax_cpu_enable_async_dispatch", False)
+        _configure_cache(jax)
+
+
+def configured() -> bool:
+    """Whether :func:`configure` ran in this process."""
+    return _DONE
+
+
+def _backend_started() -> bool:
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge.backends_are_initialized())
+    except (ImportError, AttributeError):  # a JAX without this internal: say nothing
+        return False
+
+
+def _configure_cache(jax) -> None:
     where = os.environ.get("AFFORD_JAX_CACHE")
     if where is not None and where.strip().lower() in ("off", "0", "none", ""):
         return

@@ -1,8 +1,9 @@
 """``afford-jax`` command line: one verb per job.
 
 Each verb lives in the module of its stage, which provides
-``add_arguments(parser)`` and ``main(args) -> int``; this file only routes and
-applies one exit-status policy to every verb:
+``add_arguments(parser)`` and ``main(args) -> int``; this file only routes, calls
+:func:`afford_jax.configure` before a verb runs, and applies one exit-status policy to
+every verb:
 
 - 0: success (``plan``: a plan was found);
 - 1: the command ran but found nothing (``plan``: no plan; ``table1``: some configuration
@@ -22,6 +23,7 @@ import sys
 import traceback
 
 from afford_jax._errors import BadInput, is_bad_input
+from afford_jax._jax_setup import configure
 
 # verb -> (module, one-line help). Modules are imported only when their verb runs.
 VERBS: dict[str, tuple[str, str]] = {
@@ -95,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
             parser.print_help()
             return EXIT_BAD_INPUT
         verb = f"afford-jax {args.verb}"
+        configure()  # before any JAX work: inline CPU dispatch, the compilation cache
         return int(importlib.import_module(args._module).main(args) or 0)
     except KeyboardInterrupt:
         print(f"{verb}: interrupted", file=sys.stderr)

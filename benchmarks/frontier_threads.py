@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+import afford_jax
 from afford_jax.planner import PlannerParams, plan_in, scenario_environment
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
@@ -58,4 +59,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    afford_jax.configure()  # the settings afford-jax runs with
     main()

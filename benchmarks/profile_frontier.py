@@ -22,6 +22,8 @@ import tempfile
 import jax
 from replay_frontier import record
 
+import afford_jax
+
 
 def _names(hlo: str) -> dict[str, str]:
     """HLO instruction name -> "loop depth, operation [leading dimension]"."""
@@ -92,4 +94,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    afford_jax.configure()  # the settings afford-jax runs with
     main()

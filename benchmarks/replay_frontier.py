@@ -22,6 +22,7 @@ import time
 import jax
 import numpy as np
 
+import afford_jax
 from afford_jax.planner import PlannerParams, _search, plan_scenario
 
 
@@ -146,4 +147,5 @@ def _halves(calls, rounds: int) -> None:
 
 
 if __name__ == "__main__":
+    afford_jax.configure()  # the settings afford-jax runs with
     main()

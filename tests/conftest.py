@@ -4,6 +4,12 @@ from __future__ import annotations
 
 import pytest
 
+import afford_jax
+
+# The settings the command line runs with (inline CPU dispatch, the compilation cache), before
+# any test starts JAX's CPU backend.
+afford_jax.configure()
+
 
 @pytest.fixture(scope="session")
 def robot():

@@ -276,18 +276,25 @@ def test_show_of_a_cloud_plan_from_another_folder(plan_file, tmp_path, capsys, m
 # --- the compilation cache ----------------------------------------------------------------------
 
 
+def _train_in_subprocess(folder: Path, env: dict) -> subprocess.CompletedProcess:
+    """``afford-jax train`` on a tiny corpus in a new process: a verb that runs (and configures)."""
+    (folder / "corpus.txt").write_text("a b c\nb c a\n")
+    return subprocess.run(
+        [sys.executable, "-m", "afford_jax.cli", "train", "corpus.txt", "--order", "2",
+         "--out", "m.arpa"],
+        cwd=folder, env=env, capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+
+
 @pytest.mark.parametrize("where", ["file", "below_a_file"])
 def test_unusable_cache_folder_warns_and_runs(tmp_path, where):
     afile = tmp_path / "afile"
     afile.write_text("x")
     cache = afile if where == "file" else afile / "xla"
     env = {**os.environ, "AFFORD_JAX_CACHE": str(cache)}
-    res = subprocess.run(
-        [sys.executable, "-m", "afford_jax.cli", "--help"],
-        env=env, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    res = _train_in_subprocess(tmp_path, env)
     assert res.returncode == 0, res.stderr
-    assert "VERB" in res.stdout
+    assert "wrote m.arpa" in res.stdout
     assert "warning: cannot use the compilation cache" in res.stderr
 
 
@@ -298,9 +305,6 @@ def test_unusable_home_folder_warns_and_runs(tmp_path):
     home.write_text("x")
     env = {k: v for k, v in os.environ.items() if k != "AFFORD_JAX_CACHE"}
     env["HOME"] = str(home)
-    res = subprocess.run(
-        [sys.executable, "-m", "afford_jax.cli", "--help"],
-        env=env, capture_output=True, text=True, timeout=300,
-    )  # fmt: skip
+    res = _train_in_subprocess(tmp_path, env)
     assert res.returncode == 0, res.stderr
     assert res.stderr.count("warning: cannot use the compilation cache") == 1, res.stderr

@@ -400,7 +400,7 @@ def plan_path(
                 stats["compile_s"] += c_s
             host_s += time.perf_counter() - t_host
             t_kernel = time.perf_counter()
-            pending = [_POOL.submit(_expand, exe, data, c, traced, width) for c in calls[1:]]
+            pending = [_pool().submit(_expand, exe, data, c, traced, width) for c in calls[1:]]
             exs = [_expand(exe, data, calls[0], traced, width)] + [f.result() for f in pending]
             kernel_s += time.perf_counter() - t_kernel
             t_host = time.perf_counter()
@@ -477,9 +477,22 @@ def plan_path(
         host_s += time.perf_counter() - t_host
 
 
-# Frontier shards run in these threads (the calling thread runs the first shard).
+# Frontier shards run in these threads (the calling thread runs the first shard), started by
+# the first search that splits a frontier, not at import.
 _POOL_THREADS = max(1, (os.cpu_count() or 1) - 1)
-_POOL = ThreadPoolExecutor(max_workers=_POOL_THREADS, thread_name_prefix="shard")
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    """The shard threads, made on first use (searches in several threads share one pool)."""
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max_workers=_POOL_THREADS, thread_name_prefix="shard")
+        return _POOL
+
+
 # A shard of fewer paths costs nearly as much as a call of the whole frontier. Replayed frontier
 # calls on two cores, two halves at once against the whole call (benchmarks/replay_frontier.py
 # --halves): 1.01x faster for frontiers of 8 paths, 1.42x for 16, 1.43x for 32, 1.68x for 64,

@@ -306,14 +306,25 @@ def _ray_results(todo: list, seed: int, base: dict, address: str | None):
     """Yield (position, row) as Ray finishes the cells; starts a local Ray without ``address``."""
     import ray
 
+    from afford_jax._jax_setup import configured
+
     if not ray.is_initialized():
         ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    remote = ray.remote(plan_cell)
+    # The workers take this process's JAX settings: afford_jax.configure() if it ran here.
+    remote = ray.remote(_configured_plan_cell if configured() else plan_cell)
     pending = {remote.remote(name, d, values, seed, base): i for i, (name, _, d, values) in todo}
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         for ref in done:
             yield pending.pop(ref), ray.get(ref)
+
+
+def _configured_plan_cell(*args) -> dict:
+    """:func:`plan_cell` after :func:`afford_jax.configure` (in a Ray worker process)."""
+    from afford_jax import configure
+
+    configure()
+    return plan_cell(*args)
 
 
 def default_workers() -> int:

@@ -49,7 +49,6 @@ def main(args: argparse.Namespace) -> int:
     import jax
     import jax.numpy as jnp
 
-    import afford_jax  # noqa: F401  (compilation cache)
     from afford_jax.cli import BadInput
     from afford_jax.robot import EE_NAMES, Robot
     from afford_jax.robot._ik import _solve_ik
