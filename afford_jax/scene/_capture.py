@@ -220,11 +220,18 @@ def capture(
 ) -> np.ndarray:
     """Registered world-frame cloud of the scenario seen from :func:`scenario_views`.
 
-    ``voxel`` (metres) optionally down-samples the merged cloud. Returns shape (N, 3), float64.
+    ``voxel`` (metres) optionally down-samples the merged cloud. A scenario with a
+    ``capture_tilt_deg`` gets its cloud rotated last (after the noise and the down-sampling) about
+    its ``start_point`` by ``scenario.capture_rotation()``, so a tilted capture is the level
+    capture of the same seed rotated; a level scenario's cloud is returned untouched.
+    :func:`capture_views` always gives the level per-view clouds. Returns shape (N, 3), float64.
     """
     s = sensor or scenario.sensor
     clouds = capture_views(scenario, scenario_views(scenario, s), seed=seed, sensor=s)
     pts = np.concatenate(clouds, axis=0) if clouds else np.zeros((0, 3))
     if voxel is not None and pts.shape[0]:
         pts = voxel_down_sample(pts, voxel)
+    if tuple(scenario.capture_tilt_deg) != (0.0, 0.0):
+        start = scenario.start_point
+        pts = (pts - start) @ scenario.capture_rotation().T + start
     return pts

@@ -6,6 +6,10 @@ every angle in degrees, the world frame is z up with the floor at
 the repository's ``scenarios/`` folder holds identical copies for browsing,
 and a test checks that the two agree.
 
+A scenario may also describe a capture that is not level (``capture_tilt_deg``): the simulated
+registered cloud is then rotated about the path start, as a hand-held or head-mounted sensor's
+registration error would leave it; the scene itself (meshes, ground truth) stays level.
+
 Every number must be finite (``.inf`` and ``.nan`` are refused). Limits on a scene's size,
 checked before anything is built: a file of at most :data:`MAX_SCENARIO_BYTES`, at most :data:`MAX_SCENE_OBJECTS` tables, ramps and boxes
 together, a hallway at most :data:`MAX_HALLWAY_M` long and wide, path distances of at most
@@ -34,6 +38,8 @@ MAX_DISTANCE_M = 50.0
 """Longest path distance, metres."""
 MAX_SENSOR_PIXELS = 1280 * 960
 """Most pixels per simulated view (width x height)."""
+MAX_CAPTURE_TILT_DEG = 15.0
+"""Largest capture roll and pitch (``Scenario.capture_tilt_deg``), degrees each."""
 MAX_SCENARIO_BYTES = 1_000_000
 """Largest scenario file, bytes (checked before it is parsed; the shipped ones are < 3 kB)."""
 
@@ -48,6 +54,7 @@ Vec2 = tuple[float, float]
 Vec3 = tuple[float, float, float]
 Size2 = tuple[Pos, Pos]
 Size3 = tuple[Pos, Pos, Pos]
+TiltDeg = Annotated[float, Field(ge=-MAX_CAPTURE_TILT_DEG, le=MAX_CAPTURE_TILT_DEG)]
 
 
 class _Strict(BaseModel):
@@ -190,6 +197,13 @@ class Scenario(_Strict):
     """Solid boxes."""
     sensor: SensorConfig = SensorConfig()
     """Simulated capture settings."""
+    capture_tilt_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)
+    """Registration error of the captured cloud, (roll, pitch) in degrees, each within
+    +-:data:`MAX_CAPTURE_TILT_DEG`: :func:`afford_jax.scene.capture` returns the cloud rotated
+    about :attr:`start_point` by :meth:`capture_rotation`, roll about the path direction, then
+    pitch about the path's left axis (right-handed: a positive roll lifts the left side, a positive
+    pitch lowers the path ahead). The scene, its meshes and its ground truth stay level. Left out
+    of :meth:`model_dump` when zero, so the records and hashes of level scenarios do not change."""
 
     @pydantic.model_validator(mode="after")
     def _scene_size(self):
@@ -199,6 +213,24 @@ class Scenario(_Strict):
                 f"{n:,} tables, ramps and boxes; at most {MAX_SCENE_OBJECTS} are supported"
             )
         return self
+
+    @pydantic.model_serializer(mode="wrap")
+    def _omit_level_capture(self, handler):
+        data = handler(self)
+        if isinstance(data, dict) and tuple(self.capture_tilt_deg) == (0.0, 0.0):
+            data.pop("capture_tilt_deg", None)
+        return data
+
+    def capture_rotation(self) -> np.ndarray:
+        """Rotation from the scenario's (level) frame to its capture frame, about :attr:`start_point`:
+        ``p_capture = start + R @ (p - start)`` (see ``capture_tilt_deg``); the identity when the
+        capture is level. Shape: (3, 3)."""
+        roll, pitch = (math.radians(a) for a in self.capture_tilt_deg)
+        if roll == 0.0 and pitch == 0.0:
+            return np.eye(3)
+        d = self.direction
+        left = np.array([-d[1], d[0], 0.0])
+        return _axis_rotation(left, pitch) @ _axis_rotation(d, roll)
 
     @property
     def direction(self) -> np.ndarray:
@@ -239,6 +271,12 @@ class Scenario(_Strict):
                 }
             )
         return out
+
+
+def _axis_rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Right-handed rotation by ``angle`` (radians) about the unit ``axis`` (Rodrigues). Shape: (3, 3)."""
+    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
 
 
 def _table_corners(t: Table) -> np.ndarray:
