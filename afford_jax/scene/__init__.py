@@ -1,4 +1,5 @@
-"""Scenes and perception: scenario files, scene meshes, simulated capture, cloud I/O, planar primitives."""
+"""Scenes and perception: scenario files, scene meshes, simulated capture, cloud I/O, planar primitives,
+levelling (the up direction of a cloud)."""
 
 from afford_jax.scene._capture import (
     View,
@@ -27,6 +28,12 @@ from afford_jax.scene._figures import (
     plot_primitives,
     save_scene_figures,
 )
+from afford_jax.scene._level import (
+    Levelling,
+    UpEstimate,
+    estimate_up,
+    levelling,
+)
 from afford_jax.scene._mesh import build_scene_mesh, scene_parts
 from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
@@ -49,11 +56,13 @@ __all__ = [
     "Box",
     "CloudInfo",
     "Hallway",
+    "Levelling",
     "Primitive",
     "Ramp",
     "Scenario",
     "SensorConfig",
     "Table",
+    "UpEstimate",
     "View",
     "available_scenarios",
     "build_scene_mesh",
@@ -61,9 +70,11 @@ __all__ = [
     "capture_views",
     "check_cloud_limits",
     "cloud_spacing",
+    "estimate_up",
     "extract_primitives",
     "find_floor",
     "interactive_view",
+    "levelling",
     "load_cloud",
     "load_scenario",
     "look_view",
