@@ -1,9 +1,10 @@
 """``afford-jax`` command line: one verb per job.
 
-Each verb lives in the module of its stage, which provides
-``add_arguments(parser)`` and ``main(args) -> int``; this file only routes, calls
-:func:`afford_jax.configure` before a verb runs, and applies one exit-status policy to
-every verb:
+Each verb's flags are in :mod:`afford_jax._cli_args`, which imports the standard library only,
+so that ``afford-jax --help`` and ``afford-jax VERB --help`` answer without importing jax; the
+verb itself is ``main(args) -> int`` in the module of its stage, imported when the verb runs,
+after :func:`afford_jax.configure` has applied the planner's JAX settings. This file only
+routes and applies one exit-status policy to every verb:
 
 - 0: success (``plan``: a plan was found);
 - 1: the command ran but found nothing (``plan``: no plan; ``table1``: some configuration
@@ -22,10 +23,11 @@ import os
 import sys
 import traceback
 
+from afford_jax._cli_args import ARGUMENTS
 from afford_jax._errors import BadInput, is_bad_input
 from afford_jax._jax_setup import configure
 
-# verb -> (module, one-line help). Modules are imported only when their verb runs.
+# verb -> (module with main(args), one-line help). Modules are imported only when their verb runs.
 VERBS: dict[str, tuple[str, str]] = {
     "plan": ("afford_jax.planner._cli", "plan a pose sequence for a scenario or any point cloud"),
     "show": (
@@ -75,7 +77,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(_module=module)
         # Also accepted after the verb; SUPPRESS keeps a --debug given before it.
         p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=_DEBUG_HELP)
-        importlib.import_module(module).add_arguments(p)
+        ARGUMENTS[verb](p)
     return parser
 
 

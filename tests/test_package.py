@@ -1,5 +1,6 @@
-"""The package as a library and as a command: importing it changes nothing process-wide, and
-``afford_jax.configure()`` applies the planner's JAX settings (the command line calls it)."""
+"""The package as a library and as a command: importing it changes nothing process-wide,
+``afford_jax.configure()`` applies the planner's JAX settings (and the command line calls it),
+and ``afford-jax --help`` builds its parser without jax."""
 
 from __future__ import annotations
 
@@ -10,7 +11,12 @@ import sys
 import textwrap
 from pathlib import Path
 
+import pytest
+
 import afford_jax.cli as cli
+from afford_jax._cli_args import ARGUMENTS, DEFAULT_SCENARIO, NGRAM_VARIANTS
+
+HEAVY = ("jax", "jaxlib", "numpy", "open3d", "trimesh", "torch", "scipy", "afford_jax.planner")
 
 
 def _python(code: str, tmp_path: Path, **env: str) -> subprocess.CompletedProcess:
@@ -89,3 +95,90 @@ def test_the_command_line_configures_before_the_verb_runs(monkeypatch, tmp_path)
     seen.clear()
     assert cli.main(["--help"]) == 0 and cli.main(["train", "--help"]) == 0
     assert seen == []  # help does no JAX work
+
+
+# --- a fast --help: the parser is built from light modules ---------------------------------------
+
+
+def test_help_imports_no_jax(tmp_path):
+    res = _python(
+        f"""
+        import sys
+        import afford_jax.cli as c
+        codes = [c.main(["--help"])] + [c.main([verb, "--help"]) for verb in c.VERBS]
+        assert codes == [0] * (len(c.VERBS) + 1), codes
+        heavy = [m for m in {HEAVY!r} if m in sys.modules]
+        assert not heavy, heavy
+        print("ok")
+        """,
+        tmp_path,
+    )
+    assert res.stdout.rstrip().endswith("ok")
+    for verb in cli.VERBS:
+        assert f"afford-jax {verb}" in res.stdout  # each verb's own usage line
+    assert not (tmp_path / ".cache").exists()
+
+
+def test_the_installed_command_answers_help(tmp_path):
+    script = Path(sys.executable).with_name("afford-jax")
+    if not script.exists():
+        pytest.skip("afford-jax is not installed beside this interpreter")
+    for argv in (["--help"], ["plan", "--help"]):
+        res = subprocess.run([str(script), *argv], capture_output=True, text=True, timeout=60)
+        assert res.returncode == 0, res.stderr
+        assert "usage: afford-jax" in res.stdout
+
+
+def test_every_verb_has_its_flags():
+    assert list(ARGUMENTS) == list(cli.VERBS)
+
+
+def test_light_defaults_agree_with_their_sources():
+    from afford_jax.ngram import VARIANTS
+    from afford_jax.planner import DEFAULT_SCENARIO as planner_default
+
+    assert DEFAULT_SCENARIO == planner_default
+    assert tuple(NGRAM_VARIANTS) == tuple(VARIANTS)
+
+
+def test_plan_flags_left_out_keep_planner_defaults(monkeypatch):
+    import afford_jax.planner._cli as plan_cli
+    from afford_jax.planner import PlannerParams
+
+    got = {}
+
+    class Stop(Exception):
+        pass
+
+    def capture(scenario, distance, params, seed):
+        got.update(scenario=scenario, params=params)
+        raise Stop
+
+    monkeypatch.setattr(plan_cli, "plan_scenario", capture)
+    args = cli.build_parser().parse_args(["plan"])
+    with pytest.raises(Stop):
+        plan_cli.main(args)
+    assert got == {"scenario": DEFAULT_SCENARIO, "params": PlannerParams()}
+    args = cli.build_parser().parse_args(["plan", "--frontier", "8", "--max-time", "5"])
+    with pytest.raises(Stop):
+        plan_cli.main(args)
+    assert got["params"] == PlannerParams(frontier=8, max_time_s=5.0)
+
+
+def test_table1_defaults_to_every_shipped_scenario(monkeypatch):
+    import afford_jax.report._cli as table1_cli
+    from afford_jax.scene import SCENARIO_NAMES
+
+    got = []
+
+    class Stop(Exception):
+        pass
+
+    def capture(scenarios, *a, **k):
+        got.append(scenarios)
+        raise Stop
+
+    monkeypatch.setattr(table1_cli, "table1", capture)
+    with pytest.raises(Stop):
+        table1_cli.main(cli.build_parser().parse_args(["table1"]))
+    assert got == [list(SCENARIO_NAMES)]

@@ -213,15 +213,6 @@ def format_markdown(report: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--only", default="", help=f"comma-separated suites (default: all of {sorted(SUITES)})"
-    )
-    p.add_argument("--quick", action="store_true", help="small batches, for a smoke run")
-    p.add_argument("--json", metavar="FILE", help="write the report as JSON")
-    p.add_argument("--markdown", metavar="FILE", help="write the report as Markdown tables")
-
-
 def main(args: argparse.Namespace) -> int:
     from afford_jax._paths import check_output_file
 

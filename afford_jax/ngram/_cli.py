@@ -19,23 +19,7 @@ from pathlib import Path
 
 from afford_jax._paths import check_output_file, write_atomic
 from afford_jax.ngram._arpa import format_arpa
-from afford_jax.ngram._train import VARIANTS, read_corpus, train_ngram
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("corpus", nargs="?", help="text corpus file, or a folder of MMM XML files")
-    p.add_argument(
-        "--synthetic", action="store_true", help="use the synthetic demonstration corpus"
-    )
-    p.add_argument("--order", type=int, default=5, help="n-gram order n (default 5)")
-    p.add_argument(
-        "--variant", choices=VARIANTS, default="interpolated", help="Witten-Bell variant"
-    )
-    p.add_argument("--out", required=True, help="ARPA file to write")
-    p.add_argument(
-        "--vocab",
-        help="extra vocabulary: a file with one token per line, or robot:NAME (its configuration poses)",
-    )
+from afford_jax.ngram._train import read_corpus, train_ngram
 
 
 def load_vocab(spec: str | None, synthetic: bool) -> list[str]:

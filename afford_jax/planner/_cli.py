@@ -14,42 +14,6 @@ from afford_jax.planner._params import PlannerParams
 EXIT_OK, EXIT_NOT_FOUND = 0, 1  # the command line's policy: afford_jax.cli
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "scenario", nargs="?", help=f"scenario name or YAML (default {DEFAULT_SCENARIO})"
-    )
-    p.add_argument(
-        "--distance", type=float, help="goal distance in metres (default: the scenario's first)"
-    )
-    p.add_argument(
-        "--cloud", help="plan in this point cloud (.ply .pcd .xyz .npy) instead of a scenario"
-    )
-    p.add_argument(
-        "--start", type=float, nargs=2, metavar=("X", "Y"), help="start on the floor (with --cloud)"
-    )
-    p.add_argument(
-        "--heading", type=float, default=0.0, help="path heading in degrees (with --cloud)"
-    )
-    p.add_argument("--out", help="write the plan JSON here")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulated capture and RANSAC")
-    d = PlannerParams()
-    p.add_argument(
-        "--frontier", type=int, default=d.frontier, help="paths per kernel call (1 = exact mode)"
-    )
-    p.add_argument(
-        "--threads",
-        type=int,
-        default=d.threads,
-        help="frontier mode: split each frontier into up to this many calls at once (0 = per core)",
-    )
-    p.add_argument("--prune-thresh", type=float, default=d.prune_thresh)
-    p.add_argument("--prune-period", type=int, default=d.prune_period)
-    p.add_argument("--max-cand-dist", type=float, default=d.max_cand_dist)
-    p.add_argument("--lambda", dest="lam", type=float, default=d.lam)
-    p.add_argument("--max-iterations", type=int, default=d.max_iterations)
-    p.add_argument("--max-time", type=float, default=d.max_time_s, help="wall-time cap in seconds")
-
-
 def _check_inputs(args: argparse.Namespace) -> None:
     """Flags and paths checked before any work (a plan takes seconds to minutes)."""
     if args.cloud:
@@ -75,16 +39,17 @@ def _check_inputs(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> int:
     _check_inputs(args)
-    params = PlannerParams(
-        frontier=args.frontier,
-        threads=args.threads,
-        prune_thresh=args.prune_thresh,
-        prune_period=args.prune_period,
-        max_cand_dist=args.max_cand_dist,
-        lam=args.lam,
-        max_iterations=args.max_iterations,
-        max_time_s=args.max_time,
-    )
+    given = {
+        "frontier": args.frontier,
+        "threads": args.threads,
+        "prune_thresh": args.prune_thresh,
+        "prune_period": args.prune_period,
+        "max_cand_dist": args.max_cand_dist,
+        "lam": args.lam,
+        "max_iterations": args.max_iterations,
+        "max_time_s": args.max_time,
+    }  # a flag left out (None) keeps PlannerParams' default
+    params = PlannerParams(**{k: v for k, v in given.items() if v is not None})
     if args.cloud:
         plan = plan_cloud(
             args.cloud,

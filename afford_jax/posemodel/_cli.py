@@ -7,15 +7,6 @@ import json
 from pathlib import Path
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--robot", default="armar4", help="robot profile (default: armar4)")
-    p.add_argument("--motions", type=int, default=137, help="synthetic motions (default: 137)")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    p.add_argument(
-        "--out", default=None, help="output folder (default: the package's posemodel/data)"
-    )
-
-
 def main(args: argparse.Namespace) -> int:
     from afford_jax.posemodel._pipeline import regenerate
 

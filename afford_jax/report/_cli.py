@@ -12,22 +12,9 @@ from afford_jax.report._table1 import table1, to_markdown, write_table1
 from afford_jax.scene import SCENARIO_NAMES
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--scenarios", default=",".join(SCENARIO_NAMES), help="comma-separated scenario names"
-    )
-    p.add_argument(
-        "--distances",
-        default="",
-        help="comma-separated distances in metres (default: each scenario's)",
-    )
-    p.add_argument("--frontier", type=int, default=1, help="paths per kernel call (1 = exact mode)")
-    p.add_argument("--out", help="folder for table1.md and table1.csv")
-    p.add_argument("--seed", type=int, default=0)
-
-
 def main(args: argparse.Namespace) -> int:
-    scenarios = list(dict.fromkeys(s.strip() for s in args.scenarios.split(",") if s.strip()))
+    names = ",".join(SCENARIO_NAMES) if args.scenarios is None else args.scenarios
+    scenarios = list(dict.fromkeys(s.strip() for s in names.split(",") if s.strip()))
     if not scenarios:
         raise BadInput(f"--scenarios: no scenario names given ({args.scenarios!r})")
     distances = []

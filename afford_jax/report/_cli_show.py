@@ -15,18 +15,6 @@ from afford_jax._errors import BadInput
 from afford_jax._paths import check_output_file
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("plan", help="plan JSON written by afford-jax plan --out")
-    p.add_argument("--out", default="plan.png", help="figure to write (default plan.png)")
-    p.add_argument("--every", type=int, default=3, help="draw every k-th pose (and the last)")
-    p.add_argument("--html", help="also write an interactive 3D view as HTML")
-    p.add_argument(
-        "--spheres",
-        action="store_true",
-        help="also draw the robot's collision spheres (PNG and HTML)",
-    )
-
-
 def _figure_format(out: Path) -> str:
     import matplotlib
 

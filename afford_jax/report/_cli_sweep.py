@@ -19,46 +19,6 @@ _GRID = {
 }
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scenarios", default="scenario_1a", help="comma-separated scenario names")
-    p.add_argument("--distances", default="2", help="comma-separated distances in metres")
-    p.add_argument(
-        "--prune-thresh", dest="prune_thresh", default="0.3", help="values, comma-separated"
-    )
-    p.add_argument(
-        "--prune-period", dest="prune_period", default="10", help="values, comma-separated"
-    )
-    p.add_argument("--frontier", default="1", help="values, comma-separated (1 = exact mode)")
-    p.add_argument(
-        "--max-cand-dist", dest="max_cand_dist", default="0.25", help="values, comma-separated"
-    )
-    p.add_argument("--lambda", dest="lam", default="0.5", help="values, comma-separated")
-    p.add_argument(
-        "--out",
-        required=True,
-        help="folder for sweep.csv, the cells' log cells.jsonl (resumed if present) and heatmaps",
-    )
-    p.add_argument(
-        "--backend",
-        choices=["local", "ray"],
-        default="local",
-        help="where cells run: here, or as Ray tasks (pip install afford-jax[ray])",
-    )
-    p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
-    p.add_argument(
-        "--workers",
-        type=int,
-        help="local backend: cells planned at a time, in threads (default: two per CPU core)",
-    )
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument(
-        "--no-wait",
-        dest="wait",
-        action="store_false",
-        help="refuse, instead of waiting, when another sweep is writing into --out",
-    )
-
-
 def _values(args: argparse.Namespace, flag: str, typ, what: str = "values") -> list:
     """A comma-separated flag as a list of ``typ``; errors name the flag."""
     name = f"--{flag.replace('_', '-')}"

@@ -8,25 +8,6 @@ import time
 import numpy as np
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--robot",
-        default="armar4",
-        metavar="NAME_OR_PROFILE",
-        help="shipped profile name or a profile YAML path (default: armar4)",
-    )
-    p.add_argument(
-        "--batch", type=int, default=4096, help="IK problems in the demo batch (default 4096)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="random seed of the IK targets")
-    p.add_argument(
-        "--restarts",
-        type=int,
-        default=3,
-        help="restarts of unconverged IK lanes from spread-out limb poses (default 3)",
-    )
-
-
 def fk_targets(robot, n: int, seed: int):
     """Reachable IK problems: end effectors cycle LH, RH, LF, RF; targets are FK of random limb poses.
 
