@@ -18,4 +18,16 @@ from afford_jax._jax_setup import configure
 
 __all__ = ["__version__", "configure"]
 
-__version__ = "0.1.0"
+
+def __getattr__(name: str) -> str:
+    # The version lives in pyproject.toml alone; read from the installed metadata when asked.
+    if name == "__version__":
+        import importlib.metadata
+
+        try:
+            version = importlib.metadata.version("afford-jax")
+        except importlib.metadata.PackageNotFoundError:  # a source tree that is not installed
+            version = "0+unknown"
+        globals()["__version__"] = version
+        return version
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

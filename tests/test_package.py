@@ -1,10 +1,12 @@
 """The package as a library and as a command: importing it changes nothing process-wide,
 ``afford_jax.configure()`` applies the planner's JAX settings (and the command line calls it),
-and ``afford-jax --help`` builds its parser without jax."""
+``afford-jax --help`` builds its parser without jax, and the version lives in one place."""
 
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
+import importlib.resources
 import os
 import subprocess
 import sys
@@ -13,9 +15,11 @@ from pathlib import Path
 
 import pytest
 
+import afford_jax
 import afford_jax.cli as cli
 from afford_jax._cli_args import ARGUMENTS, DEFAULT_SCENARIO, NGRAM_VARIANTS
 
+ROOT = Path(__file__).parent.parent
 HEAVY = ("jax", "jaxlib", "numpy", "open3d", "trimesh", "torch", "scipy", "afford_jax.planner")
 
 
@@ -182,3 +186,20 @@ def test_table1_defaults_to_every_shipped_scenario(monkeypatch):
     with pytest.raises(Stop):
         table1_cli.main(cli.build_parser().parse_args(["table1"]))
     assert got == [list(SCENARIO_NAMES)]
+
+
+# --- the version in one place; typed ---------------------------------------------------------------
+
+
+def test_version_comes_from_the_package_metadata():
+    assert afford_jax.__version__ == importlib.metadata.version("afford-jax")
+    tomllib = pytest.importorskip("tomllib")
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    assert project["version"] == afford_jax.__version__
+
+
+def test_py_typed_is_shipped():
+    assert importlib.resources.files("afford_jax").joinpath("py.typed").is_file()
+    tomllib = pytest.importorskip("tomllib")
+    data = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert "py.typed" in data["tool"]["setuptools"]["package-data"]["afford_jax"]
