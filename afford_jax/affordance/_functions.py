@@ -112,7 +112,7 @@ def platform_belief(
     contact = threshold_evidence(
         jnp.abs(height), params.contact_lo, params.contact_hi, params.contact_certainty
     )
-    reach = height_evidence(pos[:, 2], prims.floor_z, params)
+    reach = height_evidence(pos[:, 2], prims.ground_z[k], params)
     m = conjunction(conjunction(fit, reach), conjunction(orient, contact))
     finite = jnp.all(jnp.isfinite(position), axis=-1) & jnp.all(
         jnp.isfinite(rotation), axis=(-2, -1)

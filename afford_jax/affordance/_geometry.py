@@ -52,6 +52,9 @@ class PrimitiveArrays:
     """True for real primitives with finite geometry. Shape: (K,)."""
     floor_z: Array
     """Height of the floor: the lowest horizontal primitive of >= 1 m^2 (else the lowest horizontal, else 0). Shape: ()."""
+    ground_z: Array
+    """Height of the ground a robot using each primitive stands on (the effectors' working
+    height band is measured from it); ``floor_z`` unless given. Shape: (K,)."""
 
 
 def _polygon_area(poly: np.ndarray) -> float:
@@ -83,7 +86,9 @@ def _finite(*arrays: np.ndarray) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays)
 
 
-def pack_primitives(primitives: Sequence[Primitive], max_edges: int = 64) -> PrimitiveArrays:
+def pack_primitives(
+    primitives: Sequence[Primitive], max_edges: int = 64, ground_z: Sequence[float] | None = None
+) -> PrimitiveArrays:
     """Pad ``primitives`` into a :class:`PrimitiveArrays` (K and E bucketed to powers of two)."""
     if max_edges < 3:
         raise ValueError(f"max_edges must be >= 3, got {max_edges}")
@@ -132,6 +137,12 @@ def pack_primitives(primitives: Sequence[Primitive], max_edges: int = 64) -> Pri
     big = horizontal & (area >= 1.0)
     pick = big if big.any() else horizontal
     floor_z = float(centroid[pick, 2].min()) if pick.any() else 0.0
+    ground = np.full(k, floor_z, np.float32)
+    if ground_z is not None:
+        g = np.asarray(ground_z, np.float64).reshape(-1)
+        if g.shape != (len(prims),) or not np.all(np.isfinite(g)):
+            raise ValueError(f"ground_z must be one finite height per primitive ({len(prims)}), got {g.shape}")
+        ground[: len(prims)] = g
     return PrimitiveArrays(
         normal=jnp.asarray(normal),
         centroid=jnp.asarray(centroid),
@@ -142,6 +153,7 @@ def pack_primitives(primitives: Sequence[Primitive], max_edges: int = 64) -> Pri
         extent=jnp.asarray(extent),
         valid=jnp.asarray(valid),
         floor_z=jnp.asarray(floor_z, jnp.float32),
+        ground_z=jnp.asarray(ground, jnp.float32),
     )
 
 

@@ -113,7 +113,7 @@ def sample_beliefs_numpy(
     fit = _threshold(sd[:, None] - reach, 0.0, bp["margin_full"], bp["fit_certainty"])
     orient = _threshold(1.0, bp["cos_ee_tilt_lo"], bp["cos_ee_tilt_hi"], bp["ee_tilt_certainty"])
     contact = _threshold(0.0, bp["contact_lo"], bp["contact_hi"], bp["contact_certainty"])
-    h = world[:, 2] - float(prims.floor_z)
+    h = world[:, 2] - np.asarray(prims.ground_z, np.float64)[pid]
     band = bp["height_band"]
     s_h = np.minimum(_soft(h, band[0], band[1]), _soft(h, band[3], band[2]))
     c_h = np.clip(bp["height_certainty"], 0, 1)

@@ -141,7 +141,7 @@ def _sample_beliefs(
     contact = threshold_evidence(
         jnp.float32(0.0), params.contact_lo, params.contact_hi, params.contact_certainty
     )
-    reach = height_evidence(world[:, 2], prims.floor_z, params)[:, None, :]
+    reach = height_evidence(world[:, 2], prims.ground_z[pid], params)[:, None, :]
     platform = conjunction(conjunction(fit, reach), conjunction(orient, contact))
     support = conjunction(platform, primitive_belief(prims, params)[pid][:, None, :])
     e = expectation(support)
@@ -209,8 +209,12 @@ def support_affordances(
     effector: str = "hand",
     lam: float | None = None,
     params: AffordanceParams | str | Path | None = None,
+    ground_z: Sequence[float] | None = None,
 ) -> SupportCloud:
     """Support affordances of ``effector`` ("hand" or "foot") on ``primitives``: the point cloud P (eq. 6).
+
+    ``ground_z`` (one height per primitive) is the ground a robot using each primitive stands
+    on, from which the effector's working height band is measured (default: the floor).
 
     ``lam`` defaults to the parameter file's ``lam``. Stats (Table I columns):
     ``affordance_s`` (packing, sampling and belief evaluation, compilation
@@ -232,7 +236,7 @@ def support_affordances(
     yaws = jnp.asarray(yaw_angles(ap.n_yaw))
 
     t0 = time.perf_counter()
-    prims = pack_primitives(prims_list, max_edges=ap.max_edges)
+    prims = pack_primitives(prims_list, max_edges=ap.max_edges, ground_z=ground_z)
     grid, n_pos = make_grid(prims, len(prims_list), ap.spacing)
     cap = next_pow2(n_pos, 1024)
     t_pack = time.perf_counter() - t0

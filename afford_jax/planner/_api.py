@@ -12,8 +12,9 @@ from afford_jax._identity_cache import derived
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, Task
 from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
-from afford_jax.planner._search import plan_path
+from afford_jax.planner._search import _nearest_support, plan_path
 from afford_jax.scene._scenario import Scenario
+from afford_jax.terrain import blockage
 
 DEFAULT_SCENARIO = "scenario_1a"
 
@@ -117,6 +118,10 @@ def plan_in(
         raise ValueError(f"heading must be finite, got {heading}")
     if not (math.isfinite(float(distance)) and float(distance) > 0):
         raise ValueError(f"distance must be a positive number of metres, got {distance!r}")
+    lv = env.levelling
+    given_xy, given_heading = start_xy, float(heading)
+    if lv is not None:  # the start and heading are in the input frame: into the levelled one
+        start_xy, heading = _level_task(lv, env.floor_z, start_xy, heading)
     ground = env.task_terrain(start_xy)
     start_z = ground.start_z if math.isfinite(ground.start_z) else env.floor_z
     task = Task(
@@ -129,13 +134,20 @@ def plan_in(
         reason = (
             f"no walkable ground within 0.3 m of the start ({start_xy[0]:.2f}, {start_xy[1]:.2f}) "
             "(start off the captured ground, or on a surface steeper than "
-            f"max_incline_deg={params.max_incline_deg:g})"
+            f"max_incline_deg={params.max_incline_deg:g}); "
+            + _nearest_support(env.foot.points, np.array([start_xy[0], start_xy[1], 0.0]))
         )
+    if reason is None:
+        # Ground no foot can pass (a step beyond max_rise, a slope beyond max_incline_deg in
+        # the feet's lane) ends the task before the search; a gap in the seen ground does not.
+        ahead = blockage(ground, task.start, task.direction, task.distance)
+        if ahead is not None and ahead[1] != "gap":
+            reason = f"the path is blocked: {ahead[2]}"
     # With the collision test on, the kernel checks the start pose's whole body instead.
     if reason is None and params.collision_margin < 0:
         reason = _obstacle_reason(env, task.start)
     if reason is not None:
-        return Plan(
+        plan = Plan(
             task=task,
             env_name=env.name,
             model=model,
@@ -144,7 +156,41 @@ def plan_in(
             reason=reason,
             stats=dict(env.stats),
         )
-    return plan_path(env, model, task, params)
+    else:
+        plan = plan_path(env, model, task, params)
+    if lv is not None:
+        _unlevel_plan(plan, lv, given_xy, given_heading)
+    return plan
+
+
+def _level_task(lv, floor_z: float, start_xy: np.ndarray, heading: float):
+    """An input-frame start (x, y on the captured floor) and heading in the levelled frame."""
+    # The input floor is the levelled floor plane (z = floor_z) rotated back: up through
+    # the pivot's foot on it.
+    c = lv.unlevel_points(np.array([lv.pivot[0], lv.pivot[1], floor_z]))
+    n = lv.up
+    z = c[2] - (n[0] * (start_xy[0] - c[0]) + n[1] * (start_xy[1] - c[1])) / n[2]
+    p = lv.level_points(np.array([start_xy[0], start_xy[1], z]))
+    d = lv.level_direction(np.array([math.cos(heading), math.sin(heading), 0.0]))
+    return p[:2], math.atan2(d[1], d[0])
+
+
+def _unlevel_plan(plan: Plan, lv, start_xy, heading: float) -> None:
+    """A plan made in the levelled frame written in the input frame: root poses and contacts
+    rotated back, the task's start and heading as given; ``stats["levelling"]`` records it."""
+    for pose in plan.poses:
+        pose.root = lv.unlevel_pose7(np.asarray(pose.root, float)).tolist()
+        pose.contacts = {
+            ee: (lv.unlevel_points(np.asarray(pos, float)).tolist(), belief)
+            for ee, (pos, belief) in pose.contacts.items()
+        }
+    start = lv.unlevel_points(np.asarray(plan.task.start, float))
+    plan.task = Task(
+        start=np.array([start_xy[0], start_xy[1], start[2]]),
+        heading=heading,
+        distance=plan.task.distance,
+    )
+    plan.stats["levelling"] = lv.to_dict()
 
 
 def plan_scenario(
@@ -165,7 +211,11 @@ def plan_scenario(
     from afford_jax.planner._source import scenario_source
 
     source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
-    plan = plan_in(env, sc.start, math.radians(sc.heading_deg), d, params)
+    # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
+    # direction in the capture's frame.
+    direction = sc.capture_rotation() @ sc.direction
+    heading = math.atan2(direction[1], direction[0])
+    plan = plan_in(env, sc.start, heading, d, params)
     plan.scene_source = source
     return plan
 
@@ -177,8 +227,15 @@ def plan_cloud(
     heading_deg: float = 0.0,
     params: PlannerParams | None = None,
     seed: int = 0,
+    up=None,
 ) -> Plan:
-    """Plan in any registered point cloud (file or (N, 3) array); only gravity along -z is assumed."""
+    """Plan in any registered point cloud (file or (N, 3) array).
+
+    Gravity: the cloud's up direction is estimated from its floor and other large
+    near-horizontal planes (within 15 degrees of +z) and the cloud levelled when it is tilted;
+    ``up`` (3 numbers, the input frame's up) overrides the estimate, ``up=False`` takes +z.
+    ``start_xy`` and ``heading_deg`` are in the input frame, and so is the plan.
+    """
     from afford_jax.scene import load_cloud
 
     params = params or PlannerParams()
@@ -198,6 +255,7 @@ def plan_cloud(
         field_cell=params.field_cell,
         max_rise=params.max_rise,
         max_incline_deg=params.max_incline_deg,
+        up=up,
     )
     plan = plan_in(env, start_xy, math.radians(heading_deg), distance, params)
     plan.scene_source = source

@@ -20,8 +20,21 @@ from afford_jax.posemodel import (
     load_vocabulary,
 )
 from afford_jax.robot import Robot
-from afford_jax.scene import Primitive, extract_primitives, find_floor
-from afford_jax.terrain import TaskTerrain, TerrainLayers, build_terrain, task_terrain
+from afford_jax.scene import (
+    Levelling,
+    Primitive,
+    estimate_up,
+    extract_primitives,
+    find_floor,
+    levelling,
+)
+from afford_jax.terrain import (
+    TaskTerrain,
+    TerrainLayers,
+    build_terrain,
+    ground_below,
+    task_terrain,
+)
 
 START_POSE = "LFRF_1"
 
@@ -56,6 +69,10 @@ class Environment:
     """Spread of the cloud's points about the floor plane (2.5 robust sigmas), metres."""
     terrain: TerrainLayers | None = field(default=None, repr=False)
     """The walkable surfaces (floors, treads, landings, ramps) and their connectivity."""
+    levelling: Levelling | None = field(default=None, repr=False)
+    """The rotation that levelled the input cloud (None: it was level, or not levelled):
+    ``points``, primitives, supports and terrain are in the levelled frame; plans are
+    written back in the input frame (afford_jax.scene.Levelling)."""
 
     def task_terrain(self, start_xy) -> TaskTerrain:
         """The walkable region under ``start_xy`` as the kernel's height map (cached per start)."""
@@ -76,26 +93,40 @@ def perceive(
     field_cell: float = 0.03,
     max_rise: float = 0.2,
     max_incline_deg: float = 12.0,
+    up=None,
 ) -> Environment:
     """Primitives, support affordances for hands and feet, their grid indices, the walkable
     terrain (steps up to ``max_rise``, slopes up to ``max_incline_deg``) and the scene's
-    distance field (cell ``field_cell``) over the body's height band above the walkable ground."""
+    distance field (cell ``field_cell``) over the body's height band above the walkable ground.
+
+    Gravity: the cloud's up direction is estimated from its large near-horizontal planes
+    (afford_jax.scene.estimate_up, within 15 degrees of +z) or given as ``up`` (3 numbers);
+    a cloud tilted by more than :data:`LEVEL_DEADBAND_DEG` (or any given ``up`` other than
+    +z) is rotated level about its floor first, and the rotation is kept in
+    ``Environment.levelling``. ``up=False`` takes +z as it is.
+    """
     points = np.asarray(points, dtype=np.float64)
     t0 = time.perf_counter()
     prims = extract_primitives(points, seed=seed) if primitives is None else primitives
     extraction_s = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    points, prims, level, level_stats = _level(points, prims, up)
+    level_stats["level_s"] = time.perf_counter() - t0
     floor = find_floor(prims)  # raises ValueError when the cloud has no floor
-    hand = support_affordances(prims, effector="hand", lam=lam)
-    foot = support_affordances(prims, effector="foot", lam=lam)
+    floor_z = float(floor.centroid[2])
+    t0 = time.perf_counter()
+    terrain = build_terrain(prims, max_rise=max_rise, max_incline_deg=max_incline_deg)
+    # Hands work at a height above the ground the robot stands on: a table on a landing
+    # counts from the landing.
+    ground = ground_below(terrain, prims, floor_z)
+    terrain_s = time.perf_counter() - t0
+    hand = support_affordances(prims, effector="hand", lam=lam, ground_z=ground)
+    foot = support_affordances(prims, effector="foot", lam=lam, ground_z=ground)
     t0 = time.perf_counter()
     # Bucketed shapes: scenes of similar size share the compiled expansion kernel.
     hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size, bucket=True)
     foot_index = build_index(foot.points, foot.expectation, cell_size=cell_size, bucket=True)
     index_s = time.perf_counter() - t0
-    floor_z = float(floor.centroid[2])
-    t0 = time.perf_counter()
-    terrain = build_terrain(prims, max_rise=max_rise, max_incline_deg=max_incline_deg)
-    terrain_s = time.perf_counter() - t0
     # The body's band reaches above the highest ground of the floor's walkable region.
     top = _region_top(terrain, floor)
     noise = _ground_noise(points, floor_z)
@@ -129,6 +160,7 @@ def perceive(
         "ground_noise": noise,
         "terrain_s": terrain_s,
         "terrain_cells": terrain.stats["terrain_cells"],
+        **level_stats,
     }
     return Environment(
         name=name,
@@ -146,6 +178,43 @@ def perceive(
         field_off_support=~support[keep],
         ground_noise=noise,
         terrain=terrain,
+        levelling=level,
+    )
+
+
+LEVEL_DEADBAND_DEG = 0.2
+"""An estimated tilt below this is left as it is (the floor's height changes by under 2 cm
+over 5 m there, which the terrain model follows), degrees."""
+
+
+def _level(points: np.ndarray, prims: list[Primitive], up):
+    """The cloud and primitives levelled (see :func:`perceive`), the Levelling or None, and
+    the stats: ``up`` (3,), ``tilt_deg``, ``levelled``."""
+    if up is False:
+        return points, prims, None, {"up": [0.0, 0.0, 1.0], "tilt_deg": 0.0, "levelled": False}
+    given = up is not None
+    if given:
+        up = np.asarray(up, dtype=float).reshape(-1)
+        lv = levelling(up)  # ValueError for a bad vector
+    else:
+        est = estimate_up(prims)  # ValueError naming the tolerance when no plane qualifies
+        up, lv = est.up, levelling(est.up)
+    tilt = float(lv.tilt_deg)
+    stats = {"up": [float(v) for v in up / np.linalg.norm(up)], "tilt_deg": tilt}
+    if tilt < (1e-9 if given else LEVEL_DEADBAND_DEG):
+        return points, prims, None, {**stats, "levelled": False}
+    # Pivot on the floor: the levelled cloud stays where it was around the floor's centre.
+    cos_h = np.cos(np.radians(15.0))
+    tilted = [
+        p for p in prims if abs(float(np.asarray(p.normal) @ lv.up)) >= cos_h and p.area >= 1.0
+    ]
+    pivot = min(tilted, key=lambda p: float(p.centroid @ lv.up)).centroid if tilted else points.mean(0)
+    lv = levelling(up, pivot)
+    return (
+        lv.level_points(points),
+        [lv.level_primitive(p) for p in prims],
+        lv,
+        {**stats, "levelled": True},
     )
 
 

@@ -641,7 +641,7 @@ class _Progress:
             # Where the walkable ground ends within a stride of the farthest pose, and why.
             ahead = blockage(env.task_terrain(task.start[:2]), task.start, task.direction, task.distance)
             if ahead is not None and ahead[0] <= self.distance + _BLOCK_AHEAD:
-                out += "; " + ahead[1]
+                out += "; " + ahead[2]
         return out
 
 

@@ -104,16 +104,19 @@ def _incline_deg(p: Primitive) -> float:
     return math.degrees(math.acos(min(1.0, abs(float(p.normal[2])))))
 
 
-def _raster(p: Primitive, origin: np.ndarray, cell: float, shape) -> tuple[np.ndarray, np.ndarray]:
-    """Flat cell indices inside ``p``'s boundary (grown by half a cell) and the plane's height
-    at their centres."""
+def _raster(
+    p: Primitive, origin: np.ndarray, cell: float, shape, grow: float | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Flat cell indices inside ``p``'s boundary (grown by ``grow``, default half a cell) and
+    the plane's height at their centres."""
     import shapely
     from shapely.geometry import Polygon
 
     ny, nx = shape
     world = p.boundary_world()
-    lo = np.floor((world[:, :2].min(0) - origin) / cell).astype(int) - 1
-    hi = np.ceil((world[:, :2].max(0) - origin) / cell).astype(int) + 1
+    grow = 0.5 * cell if grow is None else grow
+    lo = np.floor((world[:, :2].min(0) - grow - origin) / cell).astype(int) - 1
+    hi = np.ceil((world[:, :2].max(0) + grow - origin) / cell).astype(int) + 1
     lo, hi = np.maximum(lo, 0), np.minimum(hi, [nx - 1, ny - 1])
     if np.any(hi < lo):
         return np.zeros(0, np.int64), np.zeros(0)
@@ -123,7 +126,7 @@ def _raster(p: Primitive, origin: np.ndarray, cell: float, shape) -> tuple[np.nd
     b = p.basis  # (2, 3)
     a = b[:, :2].T  # (2, 2): xy = c.xy + a @ uv
     uv = np.linalg.solve(a, (xy - p.centroid[:2]).T).T
-    region = Polygon(p.boundary).buffer(0.5 * cell)
+    region = Polygon(p.boundary).buffer(grow)
     inside = shapely.contains_xy(region, uv[:, 0], uv[:, 1])
     z = p.centroid[2] + uv[inside] @ b[:, 2]
     return (iy.ravel()[inside] * nx + ix.ravel()[inside]).astype(np.int64), z
@@ -210,6 +213,35 @@ def build_terrain(
         max_incline_deg=float(max_incline_deg),
         stats=stats,
     )
+
+
+# A hand leans on a surface from walkable ground within this of its boundary, at least this
+# far below it (metres).
+_STAND_REACH = 0.6
+_STAND_BELOW = 0.25
+
+
+def ground_below(layers: TerrainLayers, primitives: list[Primitive], default: float) -> np.ndarray:
+    """Height of the walkable ground a robot leaning on each primitive stands on: the highest
+    walkable surface within ``_STAND_REACH`` of the primitive's boundary and at least
+    ``_STAND_BELOW`` below it (a landing for a table standing on it), else ``default`` (the
+    floor). Planes steeper than 45 degrees get ``default``. Shape: (K,)."""
+    out = np.full(len(primitives), float(default))
+    ny, nx = layers.shape
+    if ny * nx == 0:
+        return out
+    flat = layers.height.reshape(ny * nx, -1)
+    for k, p in enumerate(primitives):
+        if abs(float(p.normal[2])) < math.cos(math.radians(45.0)) or len(p.boundary) < 3:
+            continue
+        cells, _ = _raster(p, layers.origin, layers.cell, (ny, nx), grow=_STAND_REACH)
+        if len(cells) == 0:
+            continue
+        h = flat[cells]
+        h = h[np.isfinite(h) & (h <= float(p.centroid[2]) - _STAND_BELOW)]
+        if len(h):
+            out[k] = max(float(default), float(h.max()))
+    return out
 
 
 def _components(height: np.ndarray, max_rise: float, sparse, connected_components) -> np.ndarray:
@@ -356,10 +388,14 @@ def terrain_height_np(tmap: TerrainMap, xy: np.ndarray, channel: int = 0) -> np.
 # over at least this length: a foot cannot bridge it.
 _BAND = 0.15
 _GAP = 0.3
+# Surfaces of another region count as ground in the way up to this far above or below the
+# path's ground (a shelf board over the path is no step), metres.
+_GROUND_REACH = 1.0
 
 
 def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, distance: float):
-    """Where walkable ground along the path ends, and why: ``(s, reason)`` for the first place
+    """Where walkable ground along the path ends, and why: ``(s, kind, reason)`` (kind
+    ``"rise"``, ``"drop"``, ``"slope"`` or ``"gap"``) for the first place
     in the feet's lane (``_BAND`` either side of the line) where the start's region has no
     ground for ``_GAP``, where another region's surface lies more than ``max_rise`` above or
     below it (a step too high, a drop), or where a slope steeper than ``max_incline_deg`` lies;
@@ -392,21 +428,21 @@ def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, dis
             run += 1
         dz = other[i][np.isfinite(other[i])] - z
         dz = dz[np.abs(dz) > lay.max_rise]
-        if len(dz) and abs(dz).min() < 2.0:  # a surface the body could meet: a step, a drop
+        if len(dz) and abs(dz).min() < _GROUND_REACH:  # ground the legs meet: a step, a drop
             k = int(np.argmin(np.abs(dz)))
             kind = "rises" if dz[k] > 0 else "drops"
-            return float(s[i]), (
+            return float(s[i]), ("rise" if dz[k] > 0 else "drop"), (
                 f"the ground {kind} {abs(dz[k]):.2f} m at {where(i)}: steps of at most "
                 f"max_rise={lay.max_rise:.2f} m can be climbed"
             )
         if steep[i] > 0:
-            return float(s[i]), (
+            return float(s[i]), "slope", (
                 f"the ground at {where(i)} is inclined {steep[i]:.0f} deg: slopes of at most "
                 f"max_incline_deg={lay.max_incline_deg:.0f} can be walked"
             )
         if run * step >= _GAP:
             i0 = i - run + 1
-            return float(s[i0]), (
+            return float(s[i0]), "gap", (
                 f"no walkable ground seen at {where(i0)} (a gap, or ground the capture did not see)"
             )
     return None
