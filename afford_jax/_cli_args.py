@@ -33,6 +33,13 @@ def plan(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--heading", type=float, default=0.0, help="path heading in degrees (with --cloud)"
     )
+    p.add_argument(
+        "--up",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="the cloud's up direction (with --cloud; default: estimated from its floor)",
+    )
     p.add_argument("--out", help="write the plan JSON here")
     p.add_argument("--seed", type=int, default=0, help="seed of the simulated capture and RANSAC")
     # The planner's parameters: left out, PlannerParams' defaults apply.
@@ -45,6 +52,8 @@ def plan(p: argparse.ArgumentParser) -> None:
     p.add_argument("--prune-thresh", type=float)
     p.add_argument("--prune-period", type=int)
     p.add_argument("--max-cand-dist", type=float)
+    p.add_argument("--max-rise", type=float, help="highest step up or down, metres (0.2)")
+    p.add_argument("--max-incline", type=float, help="steepest walkable slope, degrees (12)")
     p.add_argument("--lambda", dest="lam", type=float)
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--max-time", type=float, help="wall-time cap in seconds")
@@ -104,7 +113,9 @@ def sweep(p: argparse.ArgumentParser) -> None:
 
 def table1(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--scenarios", help="comma-separated scenario names (default: every shipped scenario)"
+        "--scenarios",
+        help="comma-separated scenario names, or the groups paper (the default: the paper's five),"
+        " uneven (step, stairs, ramp, tilted capture) and all",
     )
     p.add_argument(
         "--distances",

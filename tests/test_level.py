@@ -377,10 +377,9 @@ def test_a_tilted_capture_is_the_level_capture_rotated_about_the_start(seed):
         np.testing.assert_allclose(b, (a - start) @ R.T + start, atol=1e-9)
     np.testing.assert_array_equal(level.capture_rotation(), np.eye(3))
     axis = np.cross(Z, R @ Z)
-    assert _angle_deg(R @ Z, Z) == pytest.approx(
-        math.degrees(math.acos(math.cos(math.radians(roll)) * math.cos(math.radians(pitch)))),
-        abs=1e-9,
-    )
+    # One tilt about a horizontal axis by hypot(roll, pitch); it turns nothing about the vertical.
+    assert _angle_deg(R @ Z, Z) == pytest.approx(math.hypot(roll, pitch), abs=1e-9)
+    assert (R @ axis) == pytest.approx(axis, abs=1e-12)
     assert abs(axis[2]) < 1e-12
 
 

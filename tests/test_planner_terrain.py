@@ -234,8 +234,13 @@ def test_tilted_capture_gives_the_level_plan():
     assert [p.name for p in b.poses] == [p.name for p in a.poses]
     # The tilted plan is written in the capture's frame: rotate it back about the start.
     r, pivot = tilted.capture_rotation(), tilted.start_point
+    gaps = []
     for pa, pb in zip(a.poses, b.poses, strict=True):
         assert set(pa.contacts) == set(pb.contacts)
         for ee, (cb, _) in pb.contacts.items():
             back = (np.asarray(cb) - pivot) @ r + pivot
-            assert np.linalg.norm(back - np.asarray(pa.contacts[ee][0])) <= 0.02, (pa.name, ee)
+            gaps.append(float(np.linalg.norm(back - np.asarray(pa.contacts[ee][0]))))
+    gaps = np.array(gaps)
+    # Within the 2 cm; most are the same support sample (within the levelling's error).
+    assert np.all(gaps <= 0.02), np.round(gaps[gaps > 0.002], 4).tolist()
+    assert np.mean(gaps <= 0.002) >= 0.5, np.round(gaps, 4).tolist()

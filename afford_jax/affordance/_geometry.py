@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import math
+
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
@@ -86,6 +88,24 @@ def _finite(*arrays: np.ndarray) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays)
 
 
+# Near-horizontal primitives (normal within this of +z) get in-plane axes along world x and y,
+# so that their sample grids lie on one world-fixed lattice (afford_jax.affordance._sampling).
+_ALIGN_COS = math.cos(math.radians(25.0))
+
+
+def _world_aligned_basis(n: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    """In-plane axes (u along world x projected onto the plane, v = n x u), right-handed like
+    ``b`` (u x v = n), or None for a plane steeper than 25 degrees. Shape: (2, 3)."""
+    if abs(n[2]) < _ALIGN_COS:
+        return None
+    u = np.array([1.0, 0.0, 0.0]) - n[0] * n
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    if np.dot(np.cross(b[0], b[1]), n) < 0:  # keep the primitive's handedness
+        v = -v
+    return np.stack([u, v])
+
+
 def pack_primitives(
     primitives: Sequence[Primitive], max_edges: int = 64, ground_z: Sequence[float] | None = None
 ) -> PrimitiveArrays:
@@ -125,6 +145,10 @@ def pack_primitives(
             continue  # stays invalid: zeros everywhere, never sampled, belief "no affordance"
         normal[i] = n / nn
         centroid[i] = c
+        aligned = _world_aligned_basis(normal[i].astype(np.float64), b)
+        if aligned is not None:  # the polygon in the world-aligned axes: an in-plane rotation
+            poly = (poly @ b) @ aligned.T
+            b = aligned
         basis[i] = b
         m = len(poly)
         verts[i, :m] = poly
@@ -205,8 +229,9 @@ def polygon_signed_distance(uv: Array, vertices: Array, edge_mask: Array) -> tup
     return sd, normal
 
 
-def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array, Array]:
-    """Per-primitive edge start, direction, squared length and outward normal. Shapes: (K, E, 2) / (K, E)."""
+def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array, Array, Array]:
+    """Per-primitive edge start, end's y, direction, squared length and outward normal.
+    Shapes: (K, E, 2) / (K, E)."""
     a = vertices
     n_real = jnp.sum(edge_mask, axis=-1)
     last = jnp.clip(n_real - 1, 0, vertices.shape[-2] - 1)
@@ -219,7 +244,7 @@ def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array
     normal = jnp.where(
         ok[..., None], jnp.stack([ab[..., 1], -ab[..., 0]], axis=-1) * inv[..., None], 0.0
     )
-    return a, ab, len2, normal
+    return a, b[..., 1], ab, len2, normal
 
 
 def polygon_signed_distance_by_id(
@@ -231,7 +256,7 @@ def polygon_signed_distance_by_id(
     step, so no ``(B, E, 2)`` intermediate is built: the fast path for the
     million-sample kernel.
     """
-    a, ab, len2, normal = _edge_tables(vertices, edge_mask)
+    a, b_y, ab, len2, normal = _edge_tables(vertices, edge_mask)
     x, y = uv[:, 0], uv[:, 1]
 
     def step(e, carry):
@@ -246,7 +271,9 @@ def polygon_signed_distance_by_id(
         d2 = (x - ax - t * dx) ** 2 + (y - ay - t * dy) ** 2
         d2 = jnp.where(real, d2, _FAR * _FAR)
         closer = d2 < best
-        by = ay + dy
+        # The end's own y, not ay + dy: a vertex on the line through a point must read the same
+        # for both its edges, or the crossing count breaks (float32 rounding of ay + dy).
+        by = b_y[pid, e]
         straddle = (ay > y) != (by > y)
         x_cross = ax + (y - ay) * dx / jnp.where(straddle, dy, 1.0)
         crossings = crossings + (straddle & (x < x_cross) & real).astype(jnp.int32)

@@ -9,6 +9,9 @@ trade-off; each record the median of ``_FRONTIER_RUNS`` runs; the beam of
 ``FRONTIER`` also without the collision test, impl ``no_collision``, and its
 ``collision_overhead``: planning time with the test over planning time
 without, minus one), all warm (kernels compiled beforehand);
+then, on the uneven-ground scenarios (``TERRAIN_SCENARIOS``), a ``plan_frontier`` record
+each at ``TERRAIN_DISTANCE`` (scenario_4_tilted at its longest distance) and a ``terrain``
+record of its levelling and terrain-model times beside the scene's point count;
 then two ``sweep`` records (plans per second of a warm sweep over the 2 m
 configurations, one cell at a time and one per CPU core) and one
 ``plan_first`` record: a fresh process (no compilation cache) planning the
@@ -32,9 +35,12 @@ from afford_jax.planner import (
     pose_model,
     scenario_environment,
 )
-from afford_jax.scene import SCENARIO_NAMES, load_scenario
+from afford_jax.scene import SCENARIO_NAMES, UNEVEN_SCENARIOS, load_scenario
 
 FRONTIER = 8  # the fastest beam on the Table I configurations (measured against 4, 16 and 32)
+# Uneven ground (afford_jax.terrain): frontier plans at 4 m, and the perception of each scene.
+TERRAIN_SCENARIOS = UNEVEN_SCENARIOS
+TERRAIN_DISTANCE = 4.0
 WIDE_FRONTIER = 64  # more validations per second, but more of them per plan
 
 
@@ -137,6 +143,37 @@ def _sweep_records(params: PlannerParams) -> list[dict]:
     return out
 
 
+def _terrain_records(name: str, params: PlannerParams) -> list[dict]:
+    sc = load_scenario(name)
+    d = TERRAIN_DISTANCE if TERRAIN_DISTANCE in sc.distances else max(sc.distances)
+    env = scenario_environment(name, 0, params.lam)
+    heading = sc.capture_heading()
+    plan_in(env, sc.start, heading, d, params)  # compiles
+    warm = _median_plan(env, sc.start, heading, d, params)
+    st = env.stats
+    perception = {
+        "benchmark": "terrain",
+        "impl": "afford_jax",
+        "batch": 1,
+        "scenario": name,
+        "points": int(len(env.points)),
+        "per_s": 1.0 / max(st["level_s"] + st["terrain_s"], 1e-9),
+        "success": 1.0,
+        "compile_s": None,
+        "run_s": st["level_s"] + st["terrain_s"],
+        "level_s": st["level_s"],
+        "terrain_s": st["terrain_s"],
+        "tilt_deg": st["tilt_deg"],
+        "levelled": st["levelled"],
+        "primitive_s": st["primitive_s"],
+        "field_s": st["field_s"],
+    }
+    frontier = _record(
+        "plan_frontier", "afford_jax", name, d, warm, batch=params.frontier, runs=_FRONTIER_RUNS
+    )
+    return [frontier, perception]
+
+
 def run(quick: bool) -> list[dict]:
     out: list[dict] = []
     exact, beam = PlannerParams(), PlannerParams(frontier=FRONTIER)
@@ -197,6 +234,8 @@ def run(quick: bool) -> list[dict]:
                     **extra,
                 )
             )
+    for name in TERRAIN_SCENARIOS[:1] if quick else TERRAIN_SCENARIOS:
+        out.extend(_terrain_records(name, beam))
     if not quick:
         out.extend(_sweep_records(beam))
         s = _first_plan_s()

@@ -59,6 +59,7 @@ def _environment(
 
     return perceive(
         capture(sc, seed=seed),
+        pivot_xy=sc.start,  # a tilted capture is levelled about the path start
         name=sc.name,
         lam=lam,
         seed=seed,
@@ -212,10 +213,8 @@ def plan_scenario(
 
     source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
     # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
-    # direction in the capture's frame.
-    direction = sc.capture_rotation() @ sc.direction
-    heading = math.atan2(direction[1], direction[0])
-    plan = plan_in(env, sc.start, heading, d, params)
+    # heading in the capture's frame.
+    plan = plan_in(env, sc.start, sc.capture_heading(), d, params)
     plan.scene_source = source
     return plan
 
@@ -256,6 +255,7 @@ def plan_cloud(
         max_rise=params.max_rise,
         max_incline_deg=params.max_incline_deg,
         up=up,
+        pivot_xy=start_xy,
     )
     plan = plan_in(env, start_xy, math.radians(heading_deg), distance, params)
     plan.scene_source = source

@@ -30,6 +30,11 @@ def _check_inputs(args: argparse.Namespace) -> None:
         raise BadInput(f"--distance must be a positive number of metres, got {args.distance}")
     if args.start is not None and not all(math.isfinite(v) for v in args.start):
         raise BadInput(f"--start must be two finite numbers X Y, got {args.start}")
+    if args.up is not None:
+        if not args.cloud:
+            raise BadInput("--up applies to --cloud (a scenario's capture is levelled from its floor)")
+        if not all(math.isfinite(v) for v in args.up) or args.up[2] <= 0:
+            raise BadInput(f"--up must be three finite numbers X Y Z with Z > 0, got {args.up}")
     if not math.isfinite(args.heading):
         raise BadInput(f"--heading must be a finite number of degrees, got {args.heading}")
     if args.out is not None:
@@ -45,6 +50,8 @@ def main(args: argparse.Namespace) -> int:
         "prune_thresh": args.prune_thresh,
         "prune_period": args.prune_period,
         "max_cand_dist": args.max_cand_dist,
+        "max_rise": args.max_rise,
+        "max_incline_deg": args.max_incline,
         "lam": args.lam,
         "max_iterations": args.max_iterations,
         "max_time_s": args.max_time,
@@ -58,6 +65,7 @@ def main(args: argparse.Namespace) -> int:
             heading_deg=args.heading,
             params=params,
             seed=args.seed,
+            up=args.up,
         )
     else:
         plan = plan_scenario(

@@ -94,6 +94,7 @@ def perceive(
     max_rise: float = 0.2,
     max_incline_deg: float = 12.0,
     up=None,
+    pivot_xy=None,
 ) -> Environment:
     """Primitives, support affordances for hands and feet, their grid indices, the walkable
     terrain (steps up to ``max_rise``, slopes up to ``max_incline_deg``) and the scene's
@@ -102,16 +103,25 @@ def perceive(
     Gravity: the cloud's up direction is estimated from its large near-horizontal planes
     (afford_jax.scene.estimate_up, within 15 degrees of +z) or given as ``up`` (3 numbers);
     a cloud tilted by more than :data:`LEVEL_DEADBAND_DEG` (or any given ``up`` other than
-    +z) is rotated level about its floor first, and the rotation is kept in
-    ``Environment.levelling``. ``up=False`` takes +z as it is.
+    +z) is rotated level about the point of its floor under ``pivot_xy`` (the path start; by
+    default the floor's centre), its primitives are extracted again from the levelled cloud,
+    and the rotation is kept in ``Environment.levelling``. ``up=False`` takes +z as it is.
     """
     points = np.asarray(points, dtype=np.float64)
     t0 = time.perf_counter()
     prims = extract_primitives(points, seed=seed) if primitives is None else primitives
     extraction_s = time.perf_counter() - t0
     t0 = time.perf_counter()
-    points, prims, level, level_stats = _level(points, prims, up)
+    points, level, level_stats = _level(points, prims, up, pivot_xy)
     level_stats["level_s"] = time.perf_counter() - t0
+    if level is not None and primitives is None:
+        # Primitives of the levelled cloud itself: the same voxels and planes a level capture
+        # of the scene gives, and horizontal normals up even for tilts beyond 10 degrees.
+        t0 = time.perf_counter()
+        prims = extract_primitives(points, seed=seed)
+        extraction_s += time.perf_counter() - t0
+    elif level is not None:
+        prims = [level.level_primitive(p) for p in prims]
     floor = find_floor(prims)  # raises ValueError when the cloud has no floor
     floor_z = float(floor.centroid[2])
     t0 = time.perf_counter()
@@ -187,11 +197,11 @@ LEVEL_DEADBAND_DEG = 0.2
 over 5 m there, which the terrain model follows), degrees."""
 
 
-def _level(points: np.ndarray, prims: list[Primitive], up):
-    """The cloud and primitives levelled (see :func:`perceive`), the Levelling or None, and
-    the stats: ``up`` (3,), ``tilt_deg``, ``levelled``."""
+def _level(points: np.ndarray, prims: list[Primitive], up, pivot_xy):
+    """The cloud levelled (see :func:`perceive`), the Levelling or None, and the stats:
+    ``up`` (3,), ``tilt_deg``, ``levelled``."""
     if up is False:
-        return points, prims, None, {"up": [0.0, 0.0, 1.0], "tilt_deg": 0.0, "levelled": False}
+        return points, None, {"up": [0.0, 0.0, 1.0], "tilt_deg": 0.0, "levelled": False}
     given = up is not None
     if given:
         up = np.asarray(up, dtype=float).reshape(-1)
@@ -200,22 +210,20 @@ def _level(points: np.ndarray, prims: list[Primitive], up):
         est = estimate_up(prims)  # ValueError naming the tolerance when no plane qualifies
         up, lv = est.up, levelling(est.up)
     tilt = float(lv.tilt_deg)
-    stats = {"up": [float(v) for v in up / np.linalg.norm(up)], "tilt_deg": tilt}
+    stats = {"up": [float(v) for v in lv.up], "tilt_deg": tilt}
     if tilt < (1e-9 if given else LEVEL_DEADBAND_DEG):
-        return points, prims, None, {**stats, "levelled": False}
-    # Pivot on the floor: the levelled cloud stays where it was around the floor's centre.
+        return points, None, {**stats, "levelled": False}
+    # Pivot on the floor: under the path start when given, so the start stays where it is.
     cos_h = np.cos(np.radians(15.0))
-    tilted = [
-        p for p in prims if abs(float(np.asarray(p.normal) @ lv.up)) >= cos_h and p.area >= 1.0
-    ]
-    pivot = min(tilted, key=lambda p: float(p.centroid @ lv.up)).centroid if tilted else points.mean(0)
-    lv = levelling(up, pivot)
-    return (
-        lv.level_points(points),
-        [lv.level_primitive(p) for p in prims],
-        lv,
-        {**stats, "levelled": True},
-    )
+    floors = [p for p in prims if abs(float(np.asarray(p.normal) @ lv.up)) >= cos_h and p.area >= 1.0]
+    floor = min(floors, key=lambda p: float(p.centroid @ lv.up)) if floors else None
+    c = floor.centroid if floor is not None else points.mean(axis=0)
+    if pivot_xy is not None:
+        x, y = float(pivot_xy[0]), float(pivot_xy[1])
+        n = lv.up
+        c = np.array([x, y, c[2] - (n[0] * (x - c[0]) + n[1] * (y - c[1])) / n[2]])
+    lv = levelling(up, c)
+    return lv.level_points(points), lv, {**stats, "levelled": True}
 
 
 def _region_top(terrain: TerrainLayers, floor: Primitive) -> float:

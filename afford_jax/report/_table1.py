@@ -103,7 +103,7 @@ def table1(
     rows = []
     for name, sc, d in configs:
         env = scenario_environment(name, seed, params.lam, field_cell=params.field_cell)
-        heading = math.radians(sc.heading_deg)
+        heading = sc.capture_heading()
         plan_in(env, sc.start, heading, d, params)
         plan = plan_in(env, sc.start, heading, d, params)
         s = plan.stats

@@ -38,6 +38,7 @@ from afford_jax.scene._mesh import build_scene_mesh, scene_parts
 from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
     SCENARIO_NAMES,
+    UNEVEN_SCENARIOS,
     Box,
     Stairs,
     Hallway,
@@ -54,6 +55,7 @@ from afford_jax.scene._scenario import (
 __all__ = [
     "CLOUD_SUFFIXES",
     "SCENARIO_NAMES",
+    "UNEVEN_SCENARIOS",
     "Box",
     "Stairs",
     "CloudInfo",

@@ -29,6 +29,8 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field
 
 SCENARIO_NAMES = ("scenario_1a", "scenario_1b", "scenario_2", "scenario_3", "scenario_4")
+UNEVEN_SCENARIOS = ("scenario_step", "scenario_stairs", "scenario_ramp", "scenario_4_tilted")
+"""Shipped scenarios beyond the paper's flat hallway: a step, stairs, a ramp, a tilted capture."""
 
 MAX_SCENE_OBJECTS = 200
 """Most tables, ramps and boxes in one scenario, together (the shipped ones have 0-3)."""
@@ -262,9 +264,10 @@ class Scenario(_Strict):
     capture_tilt_deg: tuple[TiltDeg, TiltDeg] = (0.0, 0.0)
     """Registration error of the captured cloud, (roll, pitch) in degrees, each within
     +-:data:`MAX_CAPTURE_TILT_DEG`: :func:`afford_jax.scene.capture` returns the cloud rotated
-    about :attr:`start_point` by :meth:`capture_rotation`, roll about the path direction, then
-    pitch about the path's left axis (right-handed: a positive roll lifts the left side, a positive
-    pitch lowers the path ahead). The scene, its meshes and its ground truth stay level. Left out
+    about :attr:`start_point` by :meth:`capture_rotation`: one tilt by ``hypot(roll, pitch)``
+    about the horizontal axis ``roll * direction + pitch * left`` (right-handed: a positive roll
+    lifts the left side, a positive pitch lowers the path ahead; for one of them alone, a
+    rotation about the path direction or its left axis). The scene, its meshes and its ground truth stay level. Left out
     of :meth:`model_dump` when zero, so the records and hashes of level scenarios do not change."""
 
     @pydantic.model_validator(mode="after")
@@ -290,9 +293,18 @@ class Scenario(_Strict):
         roll, pitch = (math.radians(a) for a in self.capture_tilt_deg)
         if roll == 0.0 and pitch == 0.0:
             return np.eye(3)
+        # One tilt about a horizontal axis (the rotation vector roll * d + pitch * left): a
+        # registration error tilts the up direction, it does not turn the scene about it.
         d = self.direction
         left = np.array([-d[1], d[0], 0.0])
-        return _axis_rotation(left, pitch) @ _axis_rotation(d, roll)
+        axis = roll * d + pitch * left
+        angle = float(np.linalg.norm(axis))
+        return _axis_rotation(axis / angle, angle)
+
+    def capture_heading(self) -> float:
+        """The path's heading in the capture's frame, radians (``heading_deg`` when level)."""
+        d = self.capture_rotation() @ self.direction
+        return math.atan2(d[1], d[0])
 
     @property
     def direction(self) -> np.ndarray:

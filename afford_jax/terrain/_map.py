@@ -388,9 +388,12 @@ def terrain_height_np(tmap: TerrainMap, xy: np.ndarray, channel: int = 0) -> np.
 # over at least this length: a foot cannot bridge it.
 _BAND = 0.15
 _GAP = 0.3
-# Surfaces of another region count as ground in the way up to this far above or below the
-# path's ground (a shelf board over the path is no step), metres.
-_GROUND_REACH = 1.0
+# Surfaces of another region count as a step in the way up to this far above or below the
+# path's ground (knee height: a table top over the feet's lane is no step), metres, when their
+# region holds at least this much walkable area (a landing, a flight; a crate's top is an
+# obstacle, which the body's collision test meets), square metres.
+_GROUND_REACH = 0.5
+_STEP_AREA = 1.0
 
 
 def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, distance: float):
@@ -413,9 +416,10 @@ def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, dis
     ij = lay.cell_of(xy)
     inside = (ij[..., 0] >= 0) & (ij[..., 0] < nx) & (ij[..., 1] >= 0) & (ij[..., 1] < ny)
     ix, iy = np.where(inside, ij[..., 0], 0), np.where(inside, ij[..., 1], 0)
-    other = np.where(
-        inside[..., None] & (lay.label[iy, ix] != terrain.component), lay.height[iy, ix], np.nan
-    )  # (S, 7, LAYERS)
+    lab = lay.label[iy, ix]  # (S, 7, LAYERS)
+    area = np.bincount(lay.label[lay.label >= 0].ravel()) * lay.cell**2 if (lay.label >= 0).any() else np.zeros(1)
+    big = (lab >= 0) & (area[np.maximum(lab, 0)] >= _STEP_AREA)
+    other = np.where(inside[..., None] & big & (lab != terrain.component), lay.height[iy, ix], np.nan)
     steep = np.where(inside, lay.steep[iy, ix], 0.0).max(axis=1)  # (S,)
     z = terrain.start_z
     where = lambda i: f"{s[i]:.2f} m along the path"  # noqa: E731
