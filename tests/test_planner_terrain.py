@@ -109,6 +109,7 @@ def _ground_under_poses(model, plan):
     return np.array([p.root[2] - float(vocab.root_height[vocab.index(p.name)]) for p in plan.poses])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [3, 4])
 def test_single_step_onto_a_platform(seed, model, spheres):
     rng = np.random.default_rng(seed)
@@ -137,6 +138,7 @@ def _flight(rng):
     }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [5])
 def test_stairs_up_and_down(seed, model, spheres):
     rng = np.random.default_rng(seed)
@@ -167,6 +169,7 @@ def test_stairs_up_and_down(seed, model, spheres):
     assert ground[-1] == pytest.approx(0.0, abs=_ON_GROUND)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [6])
 def test_ramp(seed, model):
     rng = np.random.default_rng(seed)
@@ -192,6 +195,7 @@ def test_ramp(seed, model):
     assert on_ramp  # the feet stand on the slope itself, not only before and after it
 
 
+@pytest.mark.slow
 def test_rise_beyond_the_supported_range_is_refused():
     rng = np.random.default_rng(7)
     rise = float(rng.uniform(0.28, 0.4))
@@ -206,6 +210,7 @@ def test_rise_beyond_the_supported_range_is_refused():
     assert abs(where - (riser - 0.5)) <= 0.2, plan.reason
 
 
+@pytest.mark.slow
 def test_slope_beyond_the_supported_range_is_refused():
     slope, length, x0 = 20.0, 2.0, 2.0
     half = 0.5 * length * math.cos(math.radians(slope))
@@ -220,6 +225,7 @@ def test_slope_beyond_the_supported_range_is_refused():
     assert "inclined" in plan.reason and "max_incline_deg" in plan.reason, plan.reason
 
 
+@pytest.mark.slow
 def test_tilted_capture_gives_the_level_plan():
     rng = np.random.default_rng(8)
     table = {"name": "t", "center": [2.6 + float(rng.uniform(-0.3, 0.3)), 0.74],

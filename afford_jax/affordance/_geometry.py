@@ -10,9 +10,8 @@ axes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import math
+from collections.abc import Sequence
 
 import jax
 import jax.numpy as jnp

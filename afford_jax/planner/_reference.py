@@ -27,11 +27,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from afford_jax.collision import field_distances, reference_clearance
+from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import TUCK
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
-from afford_jax.planner._footing import task_footing
 from afford_jax.planner._search import _model_arrays, _pose_spheres, heap_key
 from afford_jax.robot import EE_NAMES
 
@@ -83,7 +83,7 @@ class ReferencePlanner:
 
         self._task = task
         self._terrain = _terrain_map(self.env, task)
-        footing = task_footing(self.env, task.heading, self.params.collision_margin)
+        footing = task_footing(self.env, self.model, task.heading, self.params.collision_margin)
         self.clouds["foot"] = _Cloud(footing.points, footing.expectation)
         self.trees["foot"] = cKDTree(footing.points)
         arrays = _model_arrays(self.model, self.params.successors)

@@ -168,7 +168,7 @@ def kernel_data(
         terrain=_terrain_map(env, task),
         ground=_f32(_pose_spheres(model).tolerance + env.ground_noise),
         hand_index=env.hand_index,
-        foot_index=task_footing(env, task.heading, params.collision_margin).index,
+        foot_index=task_footing(env, model, task.heading, params.collision_margin).index,
         start=_f32(task.start),
         direction=_f32(task.direction),
         root_quat=_f32(root7[3:]),

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 from pathlib import Path
 
 from afford_jax.planner import PlannerParams, plan_in, scenario_environment

@@ -308,7 +308,7 @@ def task_terrain(layers: TerrainLayers, start_xy: np.ndarray) -> TaskTerrain:
     from scipy import ndimage
 
     ny, nx = layers.shape
-    comp, start_z = -1, math.nan
+    comp = -1
     if ny * nx > 0:
         ixy = layers.cell_of(np.asarray(start_xy, float)[:2])
         r = int(math.ceil(_START_REACH / layers.cell))
