@@ -1,6 +1,8 @@
 # One command sets up and runs the main job; one sets up and runs the tests.
 #   make demo   # venv + install + plan the default scenario
-#   make test   # venv + install + the test suite
+#   make test   # venv + install + the test suite (what CI runs)
+#   make test-fast  # the tests not marked slow: a quick loop while editing (about a minute)
+#   make check  # ruff, then the fast tests
 #   make notebooks  # run notebooks/*.ipynb into HTML under build/notebooks/ (not committed)
 PYTHON ?= python3
 VENV   ?= .venv
@@ -9,7 +11,7 @@ BIN     = $(VENV)/bin
 FIND_LINKS = $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 STAMP   = $(VENV)/.installed
 
-.PHONY: setup sysdeps demo test bench lint notebooks clean
+.PHONY: setup sysdeps demo test test-fast check bench lint notebooks clean
 
 setup: sysdeps $(STAMP)
 
@@ -33,6 +35,10 @@ demo: setup
 test: setup
 	$(BIN)/python -m pytest -q
 
+# Slow tests (@pytest.mark.slow: whole plans, sweeps, notebooks, large batches) run in `make test`.
+test-fast: setup
+	$(BIN)/python -m pytest -q -m "not slow"
+
 bench: setup
 	$(BIN)/afford-jax bench
 
@@ -41,6 +47,8 @@ notebooks: setup
 
 lint: setup
 	$(BIN)/ruff check afford_jax tests benchmarks
+
+check: lint test-fast
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -220,6 +220,7 @@ def _ranked_reference(pts, e, q, radius, m):
     return out, np.array(ambiguous)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("m", [1, 8])
 def test_ranked_query_matches_sorted_scores(cloud, m):
     from afford_jax.affordance import ranked_query
@@ -249,6 +250,7 @@ def test_ranked_query_matches_sorted_scores(cloud, m):
         np.testing.assert_array_equal(np.asarray(best.idx)[:, 0], idx[:, 0])
 
 
+@pytest.mark.slow
 def test_bucketed_index_has_power_of_four_shapes_and_the_same_answers(cloud):
     from afford_jax.affordance import ranked_query
 
@@ -269,6 +271,7 @@ def test_bucketed_index_has_power_of_four_shapes_and_the_same_answers(cloud):
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
 
 
+@pytest.mark.slow
 def test_planar_cloud_reads_only_its_filled_rows_and_matches_ckdtree():
     """Points on horizontal planes fill one z-layer of rows: a query reads R = 3 of the 3 x 3."""
     from afford_jax.affordance import ranked_query

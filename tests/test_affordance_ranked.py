@@ -81,6 +81,7 @@ def test_best_candidate_without_ties_matches_ckdtree_ranking():
     assert idx[-1] == -1  # a non-finite query has no candidate
 
 
+@pytest.mark.slow
 def test_empty_index_has_no_candidates():
     index = build_index(np.zeros((0, 3), np.float32), None, cell_size=0.25)
     q = jnp.zeros((3, 3), jnp.float32)

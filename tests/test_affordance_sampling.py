@@ -110,6 +110,7 @@ def _e_at(prims, effector, pid, pos, yaw=None):
     return np.asarray(expectation(m))
 
 
+@pytest.mark.slow
 def test_walls_fronts_ramp_low_and_edge_below_centre():
     prims = list(SCENE.values())
     k = {n: i for i, n in enumerate(NAMES)}
@@ -123,6 +124,7 @@ def test_walls_fronts_ramp_low_and_edge_below_centre():
     assert e[1] < e[0] - 0.2
 
 
+@pytest.mark.slow
 def test_kernel_equals_general_belief_and_numpy_reference():
     prims = [
         SCENE["table"],
@@ -168,6 +170,7 @@ def test_kernel_equals_general_belief_and_numpy_reference():
     np.testing.assert_allclose(e_g[~tie], e_k[sel][~tie], atol=2e-4)
 
 
+@pytest.mark.slow
 def test_polygon_signed_distance_matches_shapely():
     poly = np.array([[0, 0], [1.0, 0], [1.0, 0.6], [0.5, 0.2], [0.0, 0.6]])
     pa = pack_primitives([plane([0, 0, 0], [0, 0, 1], [1, 0, 0], poly)])
@@ -216,6 +219,7 @@ DEGENERATE = [
 ]
 
 
+@pytest.mark.slow
 def test_degenerate_primitives_well_defined():
     prims = [*DEGENERATE, SCENE["table"]]
     for eff in ("hand", "foot"):

@@ -7,15 +7,11 @@ import pytest
 from scipy.spatial import cKDTree
 
 from afford_jax.affordance import build_index, plot_support, radius_query_jit, support_affordances
-from afford_jax.scene import capture, extract_primitives, load_scenario
 
 
 @pytest.fixture(scope="module")
-def scene():
-    sc = load_scenario("scenario_1a")
-    points = capture(sc, seed=0)
-    prims = extract_primitives(points, seed=0)
-    return sc, points, prims
+def scene(shipped):
+    return shipped["scenario_1a"]
 
 
 def test_scenario_support_hand_on_tables_foot_on_floor(scene):
@@ -50,6 +46,7 @@ def test_scenario_index_matches_ckdtree(scene):
     assert index.stats["index_s"] >= 0 and index.stats["dropped"] == 0
 
 
+@pytest.mark.slow
 def test_plot_support_writes_png(scene, tmp_path):
     _, points, prims = scene
     hand = support_affordances(prims, "hand")

@@ -5,6 +5,7 @@ import json
 
 import jax
 import jax.numpy as jnp
+import pytest
 
 from afford_jax import bench
 from afford_jax.cli import main
@@ -50,6 +51,7 @@ def test_time_interleaved_alternates_and_reports_each_median(monkeypatch):
     assert all(1 + 30 <= n <= 1 + 31 for k, n in runs if k == "fast")
 
 
+@pytest.mark.slow
 def test_bench_json_has_documented_keys(tmp_path):
     path = tmp_path / "bench.json"
     # Every registered suite in quick mode; the file must have the documented top-level keys.
@@ -69,6 +71,7 @@ def test_unknown_suite_is_a_clear_error(capsys):
     assert "no_such_suite" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_fk_and_radius_records_carry_both_sides_of_the_comparison(robot, pk_chain):
     """The FK and radius suites' records at small sizes: the timed answers agree with the
     baselines', and each ratio is the baseline's time over ours."""

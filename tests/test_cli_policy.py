@@ -118,6 +118,7 @@ def test_help_is_0(capsys):
 # --- plan -------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_plan_found_0_and_not_found_1(plan_file, tmp_path):
     out, room = plan_file
     assert json.loads(out.read_text())["found"] is True
@@ -157,8 +158,8 @@ def test_plan_refuses_to_overwrite_its_input_and_checks_outputs_first(
     assert "is a folder" in _err(capsys)
 
 
-def test_plan_bad_clouds_and_yaml_name_what_is_wrong(tmp_path, capsys):
-    room = capture(load_scenario("scenario_1b"), seed=0)
+def test_plan_bad_clouds_and_yaml_name_what_is_wrong(tmp_path, capsys, shipped):
+    room = shipped.points("scenario_1b")
     cm = tmp_path / "cm.npy"
     np.save(cm, np.round(room * 100).astype(np.int64))
     args = ["--start", "0", "0", "--distance", "1"]
@@ -196,6 +197,7 @@ def test_train_refuses_to_overwrite_its_corpus(tmp_path, capsys):
 # --- show -------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_show_bad_plans_and_outputs(plan_file, tmp_path, capsys):
     out, _ = plan_file
     cases = {
@@ -220,6 +222,7 @@ def test_show_bad_plans_and_outputs(plan_file, tmp_path, capsys):
     assert "refusing to overwrite" in _err(capsys)
 
 
+@pytest.mark.slow
 def test_show_draws_the_planned_scene_and_says_when_its_file_changed(
     plan_file, tmp_path, capsys, monkeypatch
 ):
@@ -248,6 +251,7 @@ def test_show_draws_the_planned_scene_and_says_when_its_file_changed(
         room.write_text(room_text)
 
 
+@pytest.mark.slow
 def test_show_of_a_cloud_plan_from_another_folder(plan_file, tmp_path, capsys, monkeypatch):
     out, room = plan_file
     data = json.loads(out.read_text())
@@ -286,6 +290,7 @@ def _train_in_subprocess(folder: Path, env: dict) -> subprocess.CompletedProcess
     )  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("where", ["file", "below_a_file"])
 def test_unusable_cache_folder_warns_and_runs(tmp_path, where):
     afile = tmp_path / "afile"
@@ -298,6 +303,7 @@ def test_unusable_cache_folder_warns_and_runs(tmp_path, where):
     assert "warning: cannot use the compilation cache" in res.stderr
 
 
+@pytest.mark.slow
 def test_unusable_home_folder_warns_and_runs(tmp_path):
     # No AFFORD_JAX_CACHE and a HOME that is a file: the default cache folder below it cannot
     # be made; the command warns once and runs without the persistent cache.

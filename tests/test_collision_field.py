@@ -84,6 +84,7 @@ def _grid_box(field):
     return lo, lo + (dims - 1) / float(field.inv_cell)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_nodes_exact_and_lookup_bound(seed):
     pts, _ = _random_cloud(seed)
@@ -109,6 +110,7 @@ def test_nodes_exact_and_lookup_bound(seed):
     assert np.median(err) < 0.1 * bound  # most points are not at a kink: far below the bound
 
 
+@pytest.mark.slow
 def test_tight_near_a_plane():
     # A 2 m x 2 m plane sampled on a 5 mm lattice, at a random pose, no noise.
     rng = np.random.default_rng(7)
@@ -170,6 +172,7 @@ def test_truncation_and_outside():
     assert abs(d_corner - _exact(pts, corner[None].astype(np.float64), trunc)[0]) <= 0.02
 
 
+@pytest.mark.slow
 def test_channels_match_per_subset_ckdtree():
     pts, sizes = _random_cloud(4)
     rng = np.random.default_rng(1)
@@ -285,6 +288,7 @@ def _room(length, width, height, seed):
     return pts + rng.normal(0, 0.003, pts.shape)
 
 
+@pytest.mark.slow
 def test_similar_scenes_share_a_shape_and_a_compilation():
     traces = []
 
@@ -334,6 +338,7 @@ def test_centimetre_cloud_refused():
     assert stats["outliers_dropped"] >= 2 and stats["cell"] == 0.03
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("shape", [(), (0,), (5,), (3, 1, 2), (LOOKUP_CHUNK + 5,)])
 def test_batch_shapes_and_chunks(shape):
     pts, _ = _random_cloud(5)

@@ -174,6 +174,7 @@ def _fit_errors(robot, spheres, n_points: int = 4000):
 # ----- fit quality -----
 
 
+@pytest.mark.slow
 def test_armar4_spheres_cover_the_meshes_and_do_not_protrude(robot, armar):
     errors = _fit_errors(robot, armar)
     assert len(errors) == 62  # every link but world and the 6 marked by radius-0 spheres
@@ -187,6 +188,7 @@ def test_armar4_spheres_cover_the_meshes_and_do_not_protrude(robot, armar):
     assert 50 <= armar.n_spheres <= 250
 
 
+@pytest.mark.slow
 def test_armar4_swing_foot_2_4_cm_up_stays_clear_of_the_floor(robot, armar):
     root = robot.root_pose([0.0, 0.0, robot.neutral_root_height], 0.0)
     pos = np.asarray(sphere_centers(robot.arrays, armar, robot.neutral[None], root[None]))[0]
@@ -198,6 +200,7 @@ def test_armar4_swing_foot_2_4_cm_up_stays_clear_of_the_floor(robot, armar):
     assert low[~feet].min() > 0.05  # shins and knees are well above the floor
 
 
+@pytest.mark.slow
 def test_talos_fits(talos):
     robot, spheres = talos
     meshes = _collision_meshes(robot.urdf_path)
@@ -214,6 +217,7 @@ def test_talos_fits(talos):
 # ----- cache and determinism -----
 
 
+@pytest.mark.slow
 def test_fit_is_deterministic_and_cached_on_disk(robot, armar, sphere_cache, monkeypatch):
     files = list(sphere_cache.glob("armar4-*.npz"))
     assert len(files) == 1
@@ -230,6 +234,7 @@ def test_fit_is_deterministic_and_cached_on_disk(robot, armar, sphere_cache, mon
 # ----- kinematics -----
 
 
+@pytest.mark.slow
 def test_sphere_centers_match_pytorch_kinematics(robot, pk_chain, armar):
     rng = np.random.default_rng(3)
     q = rng.uniform(robot.lower, robot.upper, (5, robot.n_q))
@@ -289,6 +294,7 @@ def _expected_group(name: str) -> int:
     return 0
 
 
+@pytest.mark.slow
 def test_armar4_groups_and_distal(armar):
     names = armar.link_names
     np.testing.assert_array_equal(np.asarray(armar.group), [_expected_group(n) for n in names])
@@ -335,6 +341,7 @@ def _neutral_world(robot, pk_chain, spheres) -> np.ndarray:
     return out
 
 
+@pytest.mark.slow
 def test_self_pairs_follow_the_rule(robot, pk_chain, armar):
     pairs = np.asarray(armar.pairs)
     names = armar.link_names
@@ -362,6 +369,7 @@ def test_self_pairs_follow_the_rule(robot, pk_chain, armar):
     assert not kinds & {(0, 3), (0, 4), (1, 1), (3, 3)}
 
 
+@pytest.mark.slow
 def test_drop_overlapping_pairs(robot, armar):
     rng = np.random.default_rng(5)
     q = rng.uniform(
@@ -522,6 +530,7 @@ def test_primitives_meshes_origins_and_scale(tmp_path):
         np.testing.assert_array_equal(distal[:, e], np.array(spheres.link_names) == link)
 
 
+@pytest.mark.slow
 def test_cache_key_follows_the_mesh_bytes_and_a_broken_cache_folder_warns(tmp_path, monkeypatch):
     robot = _tiny(tmp_path)
     where = tmp_path / "cache"

@@ -70,6 +70,7 @@ def rendered(tmp_path_factory):
     return out, {r["name"]: r for r in render.render(out)}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", IDS)
 def test_notebook_runs_and_draws(rendered, name):
     nb = rendered[1][name]["nb"]
@@ -79,6 +80,7 @@ def test_notebook_runs_and_draws(rendered, name):
     assert figures, f"{name} draws no figure"
 
 
+@pytest.mark.slow
 def test_make_notebooks_writes_one_html_per_notebook(rendered):
     out, results = rendered
     assert sorted(p.stem for p in out.glob("*.html")) == IDS

@@ -75,6 +75,7 @@ def test_configure_sets_the_planner_settings_once(tmp_path):
     assert cache.is_dir()
 
 
+@pytest.mark.slow
 def test_configure_after_jax_started_warns(tmp_path):
     res = _python(
         """

@@ -40,6 +40,7 @@ def plans_2m():
     return {name: _plan(name, 2.0) for name in SCENARIO_NAMES}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_exact_mode_matches_sequential_reference(name, plans_2m, model):
     env, sc, fast = plans_2m[name]
@@ -57,6 +58,7 @@ def test_exact_mode_matches_sequential_reference(name, plans_2m, model):
             )
 
 
+@pytest.mark.slow
 def test_lookahead_changes_the_calls_not_the_search(plans_2m):
     # Exact mode validates the next best paths ahead in the same kernel call; the search, its
     # statistics and its plan must be those of one path per call.
@@ -73,6 +75,7 @@ def test_lookahead_changes_the_calls_not_the_search(plans_2m):
         np.testing.assert_array_equal(a.joints, b.joints)
 
 
+@pytest.mark.slow
 def test_single_candidate_exact_mode_matches_reference(model):
     # max_candidates=1: every contact tries only its best-ranked support point.
     params = PARAMS.replace(max_candidates=1)
@@ -128,6 +131,7 @@ def _on_table(sc, pos, margin=0.03):
     return False
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIO_NAMES)
 def test_plan_properties(name, plans_2m, model):
     env, sc, plan = plans_2m[name]
@@ -154,12 +158,14 @@ def test_plan_properties(name, plans_2m, model):
                 assert abs(position[2] - env.floor_z) < 0.03
 
 
+@pytest.mark.slow
 def test_scenario_1b_never_uses_hands(plans_2m):
     _, _, plan = plans_2m["scenario_1b"]
     assert plan.found
     assert not any(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["scenario_1a", "scenario_3", "scenario_4"])
 def test_hand_contacts_appear_where_tables_are(name, plans_2m):
     # Tables within reach along the first metres: the plan leans on them (test_plan_properties
@@ -168,6 +174,7 @@ def test_hand_contacts_appear_where_tables_are(name, plans_2m):
     assert any(ee in ("LH", "RH") for p in plan.poses for ee in p.contacts)
 
 
+@pytest.mark.slow
 def test_plan_json_contract(tmp_path, plans_2m, model):
     _, _, plan = plans_2m["scenario_1a"]
     path = tmp_path / "plan.json"
@@ -205,12 +212,14 @@ def test_bad_parameters_raise(change):
         PlannerParams(**change)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("distance", [0.0, -1.0, float("nan")])
 def test_bad_distance_raises(distance):
     with pytest.raises(ValueError, match="distance"):
         _plan("scenario_1a", distance)
 
 
+@pytest.mark.slow
 def test_start_off_the_floor_is_not_found():
     env = scenario_environment("scenario_1a", 0, PARAMS.lam)
     plan = plan_in(env, (50.0, 50.0), 0.0, 2.0, PARAMS)
@@ -221,6 +230,7 @@ def test_start_off_the_floor_is_not_found():
     assert near == pytest.approx(d, abs=0.01) and near > 40
 
 
+@pytest.mark.slow
 def test_start_inside_an_obstacle_is_not_found():
     sc = load_scenario("scenario_1a")
     env = scenario_environment("scenario_1a", 0, PARAMS.lam)
@@ -229,6 +239,7 @@ def test_start_inside_an_obstacle_is_not_found():
     assert not plan.found and "obstacle" in plan.reason
 
 
+@pytest.mark.slow
 def test_iteration_cap_ends_search():
     _, _, plan = _plan("scenario_1a", 2.0, PARAMS.replace(max_iterations=3))
     assert not plan.found and "iteration cap" in plan.reason
@@ -243,12 +254,14 @@ def test_vocabulary_mismatch_is_a_clear_error(model):
         load_pose_model(model.robot, small)
 
 
+@pytest.mark.slow
 def test_frontier_mode_plans(plans_2m):
     _, _, plan = _plan("scenario_3", 2.0, PARAMS.replace(frontier=16))
     assert plan.found, plan.reason
     assert plan.names[-1] == "LFRF_1"
 
 
+@pytest.mark.slow
 def test_frontier_shards_change_the_calls_not_the_plan():
     # Two shards of 8 paths run at once in threads; the search and its plan are those of one
     # call per frontier, bit for bit.
@@ -265,6 +278,7 @@ def test_frontier_shards_change_the_calls_not_the_plan():
         assert a.contacts == b.contacts
 
 
+@pytest.mark.slow
 def test_plan_scenario_default_is_deterministic():
     a = plan_scenario("scenario_4", 2.0)
     b = plan_scenario("scenario_4", 2.0)

@@ -29,6 +29,8 @@ PARAMS = PlannerParams()
 # voxel means) plus the field's interpolation near a plane (a few mm).
 _SEEN = 0.01
 
+pytestmark = pytest.mark.slow  # every test here plans whole scenes
+
 
 @pytest.fixture(scope="module")
 def model():

@@ -14,8 +14,8 @@ from afford_jax.scene import capture, load_scenario, parse_scenario, save_cloud,
 
 
 @pytest.fixture(scope="module")
-def cloud_1b():
-    return capture(load_scenario("scenario_1b"), seed=0)
+def cloud_1b(shipped):
+    return shipped.points("scenario_1b")
 
 
 def _rotate(points, deg, lift):
@@ -24,6 +24,7 @@ def _rotate(points, deg, lift):
     return points @ r.T + np.array([0.0, 0.0, lift])
 
 
+@pytest.mark.slow
 def test_cloud_with_other_heading_and_floor_height(cloud_1b):
     # The same room turned by 60 degrees and lifted by 0.4 m: the floor is found, the start takes its
     # height and the plan walks along the turned path.
@@ -42,6 +43,7 @@ def test_cloud_with_other_heading_and_floor_height(cloud_1b):
                 assert abs(p.contacts[ee][0][2] - 0.4) < 0.03
 
 
+@pytest.mark.slow
 def test_noisy_sensor_cloud_plans_with_its_table(tmp_path):
     # Scenario 2 seen by a sensor with four times the default depth noise and 15 % dropouts, turned
     # by 90 degrees: the floor still carries the start, and the hands lean on the table tops only.
@@ -66,6 +68,7 @@ def test_noisy_sensor_cloud_plans_with_its_table(tmp_path):
         assert any(on), local
 
 
+@pytest.mark.slow
 def test_cli_plans_a_cloud_file(tmp_path, cloud_1b):
     sc = load_scenario("scenario_1b")
     path = tmp_path / "room.ply"
@@ -120,18 +123,21 @@ def test_cloud_without_floor_is_a_clear_error():
         plan_cloud(wall, (1.0, 0.0), 1.0)
 
 
+@pytest.mark.slow
 def test_scene_without_support_affordances_is_not_found():
     # lambda above every belief leaves no support points at all.
     plan = plan_scenario("scenario_1b", 1.0, params=PlannerParams(lam=0.999))
     assert not plan.found and "support" in plan.reason
 
 
+@pytest.mark.slow
 def test_radius_beyond_the_index_is_rebuilt():
     plan = plan_scenario("scenario_1b", 1.0, params=PlannerParams(max_cand_dist=0.3))
     assert plan.found, plan.reason
     assert plan.params.max_cand_dist == 0.3
 
 
+@pytest.mark.slow
 def test_scenario_object_and_edited_yaml(tmp_path):
     # plan_scenario takes a Scenario built in code as well as a name or a file, and the capture is
     # cached by the scenario's content: a YAML file edited in place is captured again.
@@ -154,6 +160,7 @@ def test_scenario_object_and_edited_yaml(tmp_path):
     assert plan.names == plan_scenario(path, 2.0).names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [11, 12, 13])
 def test_rooms_nobody_described(seed):
     # Rooms drawn at random: tables of any height, depth and yaw on either side of the path, seen

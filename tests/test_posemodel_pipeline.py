@@ -35,6 +35,7 @@ def analyses(robot, motions):
     return [analyse_motion(robot, m) for m in motions]
 
 
+@pytest.mark.slow
 def test_demonstrations_are_deterministic_and_mirrored(body):
     a = demonstration_targets(body, n_motions=3, seed=7, length=3.0)
     b = demonstration_targets(body, n_motions=3, seed=7, length=3.0)
@@ -47,6 +48,7 @@ def test_demonstrations_are_deterministic_and_mirrored(body):
         demonstration_targets(body, n_motions=0)
 
 
+@pytest.mark.slow
 def test_demonstrator_leans_on_reachable_surfaces(body):
     demos = demonstration_targets(body, n_motions=12, seed=5)
     h0 = body.neutral_root_height
@@ -70,6 +72,7 @@ def test_demonstrator_leans_on_reachable_surfaces(body):
     assert hand_frames / frames > 0.2
 
 
+@pytest.mark.slow
 def test_hand_grasps_are_coupled_to_the_gait(body):
     """Hands touch down as a foot lands and let go as a foot lifts; every walk has support."""
     demos = demonstration_targets(body, n_motions=16, seed=2)
@@ -95,6 +98,7 @@ def test_hand_grasps_are_coupled_to_the_gait(body):
     assert np.mean(used) >= 0.95  # the hands are used in (nearly) every walk
 
 
+@pytest.mark.slow
 def test_hands_lean_on_the_support_from_the_first_steps_along_it(body):
     """A hand grasps within two landings of the pelvis coming up to its side's support."""
     demos = demonstration_targets(body, n_motions=16, seed=4)
@@ -113,6 +117,7 @@ def test_hands_lean_on_the_support_from_the_first_steps_along_it(body):
         assert (~d.contact[lands[k:-3], :2].any(axis=1)).sum() <= 2, d.name
 
 
+@pytest.mark.slow
 def test_segmentation_recovers_generated_contacts(motions, analyses):
     frames = sum(len(m.t) for m in motions)
     agree = sum(
@@ -133,6 +138,7 @@ def test_detect_contacts_bad_input():
         detect_contacts(np.zeros((5, 4, 3)), 0.0, np.zeros((0, 5)))
 
 
+@pytest.mark.slow
 def test_pipeline_on_a_few_motions(robot, motions):
     models = build_pose_models(robot, motions, seed=0)
     vocab = models.vocabulary
@@ -147,6 +153,7 @@ def test_pipeline_on_a_few_motions(robot, motions):
     assert models.translation.table.shape == (len(vocab.names),) * 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", ["legacy", "2.0"])
 def test_mmm_round_trip_and_tokens(tmp_path, robot, motions, version):
     m = motions[0]
@@ -188,6 +195,7 @@ def test_mmm_bad_input(tmp_path, robot):
         tokens_from_mmm_folder(tmp_path / "empty_missing", robot=robot)
 
 
+@pytest.mark.slow
 def test_regenerate_reproduces_the_shipped_pose_model(tmp_path):
     """`afford-jax poses` (default motions and seed) rebuilds posemodel/data: the corpus, the
     ARPA model and the vocabulary's names exactly, its joints to IK precision."""

@@ -47,6 +47,7 @@ def _ink(png) -> int:
     return int(np.count_nonzero(img.min(-1) < 0.95))
 
 
+@pytest.mark.slow
 def test_show_writes_png_and_html(plan_file, tmp_path):
     png, html = tmp_path / "plan.png", tmp_path / "plan.html"
     assert main(["show", str(plan_file), "--out", str(png), "--html", str(html)]) == 0
@@ -61,6 +62,7 @@ def test_show_writes_png_and_html(plan_file, tmp_path):
     assert html.stat().st_size < 5e6 + 1.5e6 * _n_drawn(data)
 
 
+@pytest.mark.slow
 def test_show_spheres_draws_them_in_png_and_html(plan_file, tmp_path):
     bare, png, html = tmp_path / "bare.png", tmp_path / "spheres.png", tmp_path / "s.html"
     assert main(["show", str(plan_file), "--out", str(bare)]) == 0
@@ -74,6 +76,7 @@ def test_show_spheres_draws_them_in_png_and_html(plan_file, tmp_path):
     assert text.count('"name":"pose ') == 2 * n
 
 
+@pytest.mark.slow
 def test_sphere_placement_matches_the_kernel(plan):
     """The figures' host placement of the spheres against the jitted ``sphere_centers``."""
     from afford_jax.collision._spheres import robot_spheres, sphere_centers
@@ -95,6 +98,7 @@ def _fake_clearances(data, values):
         p["clearance_link"] = None if c is None else "arml_wri2"
 
 
+@pytest.mark.slow
 def test_poses_are_coloured_by_clearance_and_null_is_grey(plan, small_scene):
     n = len(plan["poses"])
     values = [0.3] * n
@@ -134,6 +138,7 @@ def test_poses_are_coloured_by_clearance_and_null_is_grey(plan, small_scene):
     assert all(len(t.i) > 1000 and len(t.x) > 500 for t in bodies)  # a whole body each
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("older", [True, False], ids=["fields absent", "fields null"])
 def test_plan_without_clearance_draws(plan, small_scene, older):
     for p in plan["poses"]:
@@ -157,6 +162,7 @@ def test_plan_without_clearance_draws(plan, small_scene, older):
     assert "clearance not recorded" in fig.layout.title.text
 
 
+@pytest.mark.slow
 def test_plan_without_poses_draws(plan, small_scene):
     plan["poses"], plan["found"] = [], False
     plt.close(_show.plot_plan(plan, spheres=True))

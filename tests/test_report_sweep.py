@@ -70,6 +70,7 @@ def test_sweep_rejects_bad_values(tmp_path, capsys):
 _SAME = ("scenario", "distance_m", "found", "poses", "iterations", "validations", "log10_prob")
 
 
+@pytest.mark.slow
 def test_threaded_sweep_gives_the_sequential_table(tmp_path):
     grid = {"prune_thresh": [0.2, 0.4], "prune_period": [5, 10]}
     one = sweep(grid, ["scenario_1b", "scenario_3"], [1.0], workers=1)
@@ -81,6 +82,7 @@ def test_threaded_sweep_gives_the_sequential_table(tmp_path):
         sweep(grid, ["scenario_1b"], [1.0], workers=0)
 
 
+@pytest.mark.slow
 def test_threaded_sweep_of_split_frontiers_gives_the_sequential_table():
     # One cell at a time, a frontier of 16 is split into two calls at once; in a threaded sweep
     # each cell makes one call per frontier. The table is the same.
@@ -92,6 +94,7 @@ def test_threaded_sweep_of_split_frontiers_gives_the_sequential_table():
     assert all(r["found"] for r in one)
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_local_table(tmp_path):
     ray = pytest.importorskip("ray")  # the optional extra: pip install 'afford-jax[ray]'
     grid = {"prune_thresh": [0.2, 0.4], "prune_period": [10]}

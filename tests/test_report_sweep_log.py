@@ -239,6 +239,7 @@ def _server(tmp_path: Path) -> Path:
     return script
 
 
+@pytest.mark.slow
 def test_sweeps_killed_at_random_points_resume_to_the_clean_table(tmp_path, fake):
     clean = _clean_rows()
     script = _server(tmp_path)
@@ -256,6 +257,7 @@ def test_sweeps_killed_at_random_points_resume_to_the_clean_table(tmp_path, fake
         assert not list(folder.glob(".sweep.csv.*.tmp"))
 
 
+@pytest.mark.slow
 def test_concurrent_sweeps_into_one_folder_plan_each_cell_once(tmp_path, fake):
     clean = _clean_rows()
     script = _server(tmp_path)

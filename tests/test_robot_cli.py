@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import pytest
+
 from afford_jax.cli import main
 
 
+@pytest.mark.slow
 def test_robot_verb_prints_the_demo(capsys):
     assert main(["robot", "--batch", "64"]) == 0
     out = capsys.readouterr().out

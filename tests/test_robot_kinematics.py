@@ -89,6 +89,7 @@ def test_ik_reaches_fk_targets(robot):
     assert np.all(np.linalg.norm(got[ok] - targets[ok], axis=1) <= 1e-3 + 1e-5)
 
 
+@pytest.mark.slow
 def test_ik_restarts_recover_lanes_and_stay_true_solutions(robot, pk_chain):
     from afford_jax.robot._cli import fk_targets
 
@@ -121,6 +122,7 @@ def test_ik_restarts_recover_lanes_and_stay_true_solutions(robot, pk_chain):
         robot.ik(q0[:1], names[:1], targets[:1], root[:1], restarts=-1)
 
 
+@pytest.mark.slow
 def test_ik_queue_answer_does_not_depend_on_the_schedule(robot):
     """A lane's answer is the same wherever the queue schedules it (order, neighbours, batch)."""
     from afford_jax.robot._cli import fk_targets
@@ -147,6 +149,7 @@ def test_ik_queue_answer_does_not_depend_on_the_schedule(robot):
     assert ref.converged.mean() > 0.9
 
 
+@pytest.mark.slow
 def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
     """``stragglers``: the lanes still iterating after the first steps go on in small buffers
     and end exactly where the one-batch loop leaves them."""
@@ -182,6 +185,7 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
     assert plain[2].mean() > 0.8 and not plain[2][9::23].any() and not plain[2][3::41].any()
 
 
+@pytest.mark.slow
 def test_ik_pace_gives_up_on_lanes_that_cannot_converge(robot):
     from afford_jax.robot._cli import fk_targets
 
@@ -208,6 +212,7 @@ def test_ik_pace_gives_up_on_lanes_that_cannot_converge(robot):
         robot.ik(q0[:1], names[:1], targets[:1], root[:1], pace=-1.0)
 
 
+@pytest.mark.slow
 def test_ik_active_set_converges_where_the_clamped_step_stalls(robot):
     """Joints held at a limit leave the step: more lanes converge in a short budget, limits hold."""
     from afford_jax.robot._cli import fk_targets
@@ -252,6 +257,7 @@ def test_bad_urdf_and_profile(tmp_path):
         Robot.load("armar4").ee_index(["XX"])
 
 
+@pytest.mark.slow
 def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints():
     """The iteration's chain (segments moved into joint frames whose z is the joint axis) against
     the batch-last reference chain of :mod:`afford_jax.robot._chain`, on random chains with oblique

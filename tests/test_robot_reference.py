@@ -97,6 +97,7 @@ def test_limb_jacobian_matches_finite_differences_of_pk(robot, pk_chain, arrays6
         assert np.all(jac[:, :, len(idx) :] == 0)  # padded columns
 
 
+@pytest.mark.slow
 def test_ik_residual_gradient_matches_finite_differences(robot, arrays64):
     # An arm target 1.5 m in front of the shoulder: unreachable, so the residual is ~0.8 m.
     root = robot.root_pose([0.0, 0.0, robot.neutral_root_height], 0.0)
@@ -149,6 +150,7 @@ def test_ik_does_not_recompile_for_new_values_or_thresholds(robot):
     assert _solve_ik.top._cache_size() == before
 
 
+@pytest.mark.slow
 def test_batch_4096_lanes_agree_with_batch_1(robot):
     # Regression: XLA CPU (jaxlib 0.10.2) miscompiled broadcast-multiply-reduce at large batch.
     n = 4096
@@ -185,6 +187,7 @@ def test_batch_4096_lanes_agree_with_batch_1(robot):
         np.testing.assert_allclose(res_err[i], np.asarray(one.err)[0], atol=1e-5)
 
 
+@pytest.mark.slow
 def test_fk_batch_16384_lanes_agree_with_batch_1(robot):
     # The FK kernels block the batch (lanes of 8, padded when B is not a multiple): every
     # lane of a large, odd-sized batch must match the same configuration run alone.

@@ -50,6 +50,7 @@ def test_talos_fk_matches_pytorch_kinematics(talos):
         )
 
 
+@pytest.mark.slow
 def test_talos_ik_reaches_fk_targets(talos):
     n = 256
     ee, targets, root = fk_targets(talos, n, seed=1)

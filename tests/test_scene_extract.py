@@ -24,13 +24,9 @@ from afford_jax.scene import (
 
 
 @pytest.fixture(scope="module")
-def extracted():
-    out = {}
-    for name in SCENARIO_NAMES:
-        sc = load_scenario(name)
-        pts = capture(sc, seed=0)
-        out[name] = (sc, pts, extract_primitives(pts, seed=0))
-    return out
+def extracted(shipped):
+    """``extracted[name]``: (scenario, points, primitives), captured once per session (conftest)."""
+    return shipped
 
 
 def _tops_matching(prims: list[Primitive], top: dict) -> list[Primitive]:
@@ -64,6 +60,7 @@ def test_table_tops_match_ground_truth(extracted, name):
     assert floor.normal[2] > 0.999
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["scenario_2", "scenario_4"])
 def test_same_seed_same_primitives(extracted, name):
     sc, pts, prims = extracted[name]
@@ -182,6 +179,7 @@ def test_surface_noise_matches_known_plane_noise(sigma):
     assert abs(surface_noise(pts) - truth) / truth < 0.25
 
 
+@pytest.mark.slow
 def test_noisy_sensor_floor_still_covers_the_start(extracted):
     # Four times the default depth noise: with a fixed 2 cm inlier distance the floor breaks into
     # fragments, none of which reaches the start; the noise-scaled default keeps it whole.
@@ -256,6 +254,7 @@ def test_bad_input_raises():
         find_floor([])
 
 
+@pytest.mark.slow
 def test_concave_hull_option(extracted):
     shapely = pytest.importorskip("shapely")  # the concave hull needs shapely
     _, pts, prims = extracted["scenario_1a"]
