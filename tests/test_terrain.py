@@ -56,7 +56,7 @@ def test_steps_join_up_to_max_rise(seed):
     else:
         assert math.isnan(upper)
         s, kind, reason = blockage(tt, np.zeros(3), np.array([1.0, 0, 0]), x + 1.5)
-        assert kind == "rise" and abs(s - x) <= 0.1 and f"{rise:.2f} m" in reason
+        assert kind == "rise" and abs(s - x) <= 0.1 and f"{rise:.3f} m" in reason
 
 
 @pytest.mark.parametrize("slope", [6.0, 11.0, 14.0, 25.0])
@@ -112,3 +112,15 @@ def test_kernel_lookup_equals_numpy():
 def test_bad_parameters_are_clear_errors(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs)).split("_deg")[0]):
         build_terrain([_rect(0, 1, 0, 1, 0)], **kwargs)
+
+
+def test_up_is_the_normal_with_the_most_area_not_the_largest_plane():
+    from afford_jax.scene import estimate_up
+
+    rng = np.random.default_rng(1)
+    slope = float(rng.uniform(5.0, 12.0))
+    floor = _rect(-1.0, 1.5, -1.2, 1.2, 0.0)  # 6 m^2
+    ramp = _rect(1.5, 4.5, -1.2, 1.2, 0.0, slope)  # the largest plane, about 7.2 m^2
+    landing = _rect(4.5, 7.0, -1.2, 1.2, 3.0 * math.tan(math.radians(slope)))  # 6 m^2
+    est = estimate_up([ramp, floor, landing])
+    assert est.tilt_deg == pytest.approx(0.0, abs=1e-6) and est.planes == 2

@@ -77,9 +77,10 @@ def estimate_up(
     """Up direction of a registered cloud from its primitives (:func:`extract_primitives`).
 
     Every primitive's normal is flipped to point up (z >= 0); the ones within ``max_tilt_deg`` of
-    +z are candidates. The largest candidate by area (the floor, in a hallway) anchors the
-    estimate; every candidate whose normal lies within ``cluster_deg`` of the anchor's (table tops,
-    other floor patches; not ramps or sloped lids) is averaged with it, weighted by area.
+    +z are candidates. The candidate whose normal has the most candidate area within
+    ``cluster_deg`` of it (the floor with its other patches, table tops and landings, in a
+    hallway; not a large ramp) anchors the estimate; every candidate within ``cluster_deg`` of
+    the anchor's normal is averaged with it, weighted by area.
 
     Area rather than inlier count: a plane's inlier count depends on how densely the sensor saw it
     (close surfaces and overlapping views count many times, a down-sampled cloud fewer) while its
@@ -115,9 +116,13 @@ def estimate_up(
             "the up= argument in Python"
         )
     idx = np.flatnonzero(ok)
-    anchor = normals[idx[np.argmax(areas[idx])]]
-    near = normals[idx] @ anchor >= math.cos(math.radians(cluster_deg))
-    use = idx[near]
+    # The anchor is the candidate whose cluster (candidates within cluster_deg of it) holds the
+    # most area: a floor in two patches and a landing outweigh one large ramp between them.
+    cos_c = math.cos(math.radians(cluster_deg))
+    near = normals[idx] @ normals[idx].T >= cos_c  # (C, C)
+    mass = near.astype(float) @ areas[idx]
+    anchor = normals[idx[np.argmax(mass)]]
+    use = idx[normals[idx] @ anchor >= cos_c]
     up = (areas[use, None] * normals[use]).sum(0)
     up /= np.linalg.norm(up)
     return UpEstimate(

@@ -436,8 +436,8 @@ def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, dis
             k = int(np.argmin(np.abs(dz)))
             kind = "rises" if dz[k] > 0 else "drops"
             return float(s[i]), ("rise" if dz[k] > 0 else "drop"), (
-                f"the ground {kind} {abs(dz[k]):.2f} m at {where(i)}: steps of at most "
-                f"max_rise={lay.max_rise:.2f} m can be climbed"
+                f"the ground {kind} {abs(dz[k]):.3f} m at {where(i)}: steps of at most "
+                f"max_rise={lay.max_rise:.3f} m can be climbed"
             )
         if steep[i] > 0:
             return float(s[i]), "slope", (
