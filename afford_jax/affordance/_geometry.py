@@ -10,7 +10,6 @@ axes.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 
 import jax
@@ -87,24 +86,6 @@ def _finite(*arrays: np.ndarray) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays)
 
 
-# Near-horizontal primitives (normal within this of +z) get in-plane axes along world x and y,
-# so that their sample grids lie on one world-fixed lattice (afford_jax.affordance._sampling).
-_ALIGN_COS = math.cos(math.radians(25.0))
-
-
-def _world_aligned_basis(n: np.ndarray, b: np.ndarray) -> np.ndarray | None:
-    """In-plane axes (u along world x projected onto the plane, v = n x u), right-handed like
-    ``b`` (u x v = n), or None for a plane steeper than 25 degrees. Shape: (2, 3)."""
-    if abs(n[2]) < _ALIGN_COS:
-        return None
-    u = np.array([1.0, 0.0, 0.0]) - n[0] * n
-    u /= np.linalg.norm(u)
-    v = np.cross(n, u)
-    if np.dot(np.cross(b[0], b[1]), n) < 0:  # keep the primitive's handedness
-        v = -v
-    return np.stack([u, v])
-
-
 def pack_primitives(
     primitives: Sequence[Primitive], max_edges: int = 64, ground_z: Sequence[float] | None = None
 ) -> PrimitiveArrays:
@@ -144,10 +125,6 @@ def pack_primitives(
             continue  # stays invalid: zeros everywhere, never sampled, belief "no affordance"
         normal[i] = n / nn
         centroid[i] = c
-        aligned = _world_aligned_basis(normal[i].astype(np.float64), b)
-        if aligned is not None:  # the polygon in the world-aligned axes: an in-plane rotation
-            poly = (poly @ b) @ aligned.T
-            b = aligned
         basis[i] = b
         m = len(poly)
         verts[i, :m] = poly

@@ -1,9 +1,7 @@
 """Pose samplings S_p on the primitives (eq. 5) and the support point cloud P (eq. 6).
 
 Sampling: on each primitive a grid of positions over its boundary polygon's
-bounding box in plane coordinates, ``spacing`` apart and centred in the box (near-horizontal
-primitives have axes along world x and y, see ``pack_primitives``, so the same surface
-captured twice, or levelled from a tilted capture, is sampled along the same axes),
+bounding box in plane coordinates, ``spacing`` apart and centred in the box,
 times ``n_yaw`` orientations about the surface normal (yaw in [0, pi): the
 footprints are symmetric under a half turn). Every pose lies flat on the
 surface (``z_e`` = normal). Positions of all primitives are laid out in one
