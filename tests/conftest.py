@@ -72,3 +72,19 @@ class ShippedScenes:
 def shipped() -> ShippedScenes:
     """Captures and primitives of the shipped scenarios, shared by the whole session."""
     return ShippedScenes()
+
+
+@pytest.fixture(scope="session")
+def planner_model():
+    """The shipped ARMAR-4 pose model (the planner's own, cached per process)."""
+    from afford_jax.planner import pose_model
+
+    return pose_model()
+
+
+@pytest.fixture(scope="session")
+def planner_spheres(planner_model):
+    """The collision spheres and self-collision pairs the planner checks with."""
+    from afford_jax.planner._search import _pose_spheres
+
+    return _pose_spheres(planner_model)

@@ -19,8 +19,7 @@ from afford_jax.collision import (
     sphere_centers_np,
     tree_distances,
 )
-from afford_jax.planner import PlannerParams, ReferencePlanner, plan_scenario, pose_model
-from afford_jax.planner._search import _pose_spheres
+from afford_jax.planner import PlannerParams, ReferencePlanner, plan_scenario
 from afford_jax.scene import load_scenario, parse_scenario
 
 PARAMS = PlannerParams()
@@ -33,13 +32,13 @@ pytestmark = pytest.mark.slow  # every test here plans whole scenes
 
 
 @pytest.fixture(scope="module")
-def model():
-    return pose_model()
+def model(planner_model):
+    return planner_model
 
 
 @pytest.fixture(scope="module")
-def spheres(model):
-    return _pose_spheres(model)
+def spheres(planner_spheres):
+    return planner_spheres
 
 
 def _hallway(name, width, boxes, length=9.5):

@@ -13,8 +13,7 @@ import pytest
 
 from afford_jax.affordance import AffordanceParams
 from afford_jax.collision import sphere_centers_np
-from afford_jax.planner import PlannerParams, plan_scenario, pose_model
-from afford_jax.planner._search import _pose_spheres
+from afford_jax.planner import PlannerParams, plan_scenario
 from afford_jax.scene import parse_scenario
 
 FRONTIER = PlannerParams(frontier=8)
@@ -28,13 +27,13 @@ _GRAZE = 0.015 + _SEEN
 
 
 @pytest.fixture(scope="module")
-def model():
-    return pose_model()
+def model(planner_model):
+    return planner_model
 
 
 @pytest.fixture(scope="module")
-def spheres(model):
-    return _pose_spheres(model)
+def spheres(planner_spheres):
+    return planner_spheres
 
 
 def _scene(name, *, stairs=(), ramps=(), tables=(), start=(0.5, 0.0), heading=0.0, length=8.0,
