@@ -17,6 +17,7 @@ from collections.abc import Callable
 DEFAULT_SCENARIO = "scenario_1a"
 NGRAM_VARIANTS = ("interpolated", "backoff")
 
+
 def plan(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "scenario", nargs="?", help=f"scenario name or YAML (default {DEFAULT_SCENARIO})"
@@ -140,7 +141,15 @@ def bench(p: argparse.ArgumentParser) -> None:
 
 def poses(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", default="armar4", help="robot profile (default: armar4)")
-    p.add_argument("--motions", type=int, default=137, help="synthetic motions (default: 137)")
+    p.add_argument(
+        "--motions", type=int, default=137, help="synthetic hallway walks (default: 137)"
+    )
+    p.add_argument(
+        "--stairs",
+        type=int,
+        default=0,
+        help="synthetic walks over a step or stairs, up or down (default: 0, as shipped)",
+    )
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument(
         "--out", default=None, help="output folder (default: the package's posemodel/data)"

@@ -98,6 +98,7 @@ def test_internal_error_and_interrupt_have_their_own_codes(verb, monkeypatch, ca
         (["show", "afile", "--out", "."], "--out '.' is a folder"),
         (["bench", "--only", "no_such_suite"], "no_such_suite"),
         (["poses", "--motions", "0"], "--motions"),
+        (["poses", "--stairs", "-1"], "--stairs"),
         (["train", "--out", "m.arpa"], "corpus"),
         (["robot", "--batch", "0"], "--batch"),
         ([], ""),

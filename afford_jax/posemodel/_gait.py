@@ -6,7 +6,11 @@ module generates walks of a simple, human-like demonstrator and the rest of
 the pipeline (segmentation, clustering, classification, n-gram and translation
 models) runs on them exactly as it would on recorded motions. What it assumes:
 
-- the walk runs along +x from the origin on a flat floor (z = 0), heading fixed;
+- the walk runs along +x from the origin, heading fixed, on a flat floor (z = 0) or over
+  a step or a flight of stairs (``Hallway.ground``): every foot lands with its whole sole on
+  one level (a tread holds one foot, ``step over``, or both, ``step to``), a swing clears the
+  tread edges it passes, and the pelvis rides its walking height above the ground the pose
+  stands on (:func:`pose_ground`, the planner's rule: the highest ground under the feet);
 - the demonstrator starts and stops in the robot's neutral stance (``LFRF_1``),
   lowers the pelvis to a walking height, and steps foot by foot: single support
   while one foot swings (minimum-jerk forward motion, sinusoidal lift), then a
@@ -34,6 +38,7 @@ import numpy as np
 
 from afford_jax.posemodel._hallway import Hallway
 from afford_jax.posemodel._support import EE_NAMES, mirror_masks, mirror_points
+from afford_jax.terrain import SWING_REACH
 
 LH, RH, LF, RF = (EE_NAMES.index(n) for n in ("LH", "RH", "LF", "RF"))
 # Deepest crouch below the neutral root height (m): the robot's knees leave little room to
@@ -42,6 +47,19 @@ CROUCH_MAX = 0.20
 # The foot lift the legs allow at a crouch ``c`` below the neutral root height: LIFT_ROOM - c
 # (9 cm at 0.14 m, 4 cm at the deepest crouch).
 LIFT_ROOM = 0.23
+# The sole around a foot's contact point (m, along the walking direction) and the room kept
+# to a tread's edge when a foot lands; a swing keeps the sole this far above the ground.
+FOOT_BACK = 0.115
+FOOT_FRONT = 0.115
+EDGE_ROOM = 0.03
+SOLE_CLEARANCE = 0.02
+# A level segment shorter than this is a tread (one stance on it, centred).
+TREAD_MAX = 0.6
+# Share of stair walks stepping over (one foot per tread); the others step to (both feet
+# on each tread, the careful gait of a robot leaning on a rail).
+STEP_OVER = 0.5
+# Deepest crouch on stairs: the stance leg also reaches down a riser.
+STAIR_CROUCH = (0.12, 0.19)
 
 
 @dataclass(frozen=True)
@@ -52,6 +70,9 @@ class BodyModel:
     neutral_root_height: float  # root link height above the floor in the neutral pose
     # reachable(hand_index, points_rel_root (N, 3)) -> (N,) bool, points relative to the root link.
     reachable: Callable[[int, np.ndarray], np.ndarray]
+    # foot_reach(dx (N,)) -> (lo, hi) (N,): the root's least and greatest height above a foot
+    # contact point ``dx`` ahead of it (walks over uneven ground need it).
+    foot_reach: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
 
 
 @dataclass(frozen=True)
@@ -64,6 +85,7 @@ class DemoTargets:
     ee: np.ndarray  # contact point targets, EE_NAMES order. Shape: (T, 4, 3)
     contact: np.ndarray  # ground-truth contact states. Shape: (T, 4)
     hallway: Hallway
+    ground: np.ndarray | None = None  # height of the ground each frame's pose stands on. (T,)
 
     def mirrored(self, name: str) -> DemoTargets:
         """The left/right mirror image (y -> -y, left and right swapped)."""
@@ -76,11 +98,82 @@ class DemoTargets:
             mirror_points(self.ee),
             mirror_masks(self.contact),
             self.hallway.mirrored(),
+            self.ground,
         )
 
 
 def _minjerk(s: np.ndarray) -> np.ndarray:
     return s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
+
+
+def pose_ground(hallway: Hallway, foot_x: np.ndarray, contact: np.ndarray) -> np.ndarray:
+    """Height of the ground a pose stands on, per frame: the planner's placement rule.
+
+    foot_x: (T, 2) the feet's contact points along the path; contact: (T, 2) which feet
+    support. A supporting foot counts the ground under its contact point, a swing foot the
+    highest ground within ``SWING_REACH`` of it (``afford_jax.planner``'s
+    ``place_on_terrain``). Returns (T,).
+    """
+    under = hallway.ground_at(foot_x)
+    near = hallway.ground_max_near(foot_x, SWING_REACH)
+    return np.where(contact, under, near).max(axis=1)
+
+
+def sole_clearance(d: DemoTargets, foot_z: np.ndarray) -> float:
+    """Least height of a sole above the ground under it over a walk (m; < 0: into a tread).
+
+    foot_z: (2,) the feet's contact points above their soles (the neutral stance's).
+    """
+    h = d.hallway
+    least = np.inf
+    for j, foot in enumerate((LF, RF)):
+        x = d.ee[:, foot, 0] + 0.5 * (FOOT_FRONT - FOOT_BACK)
+        under = h.ground_max_near(x, 0.5 * (FOOT_FRONT + FOOT_BACK))
+        least = min(least, float((d.ee[:, foot, 2] - foot_z[j] - under).min()))
+    return least
+
+
+def _footholds(hallway: Hallway, stride: float, mode: str, x_end: float) -> list[float]:
+    """Landing positions along the path of the walk's steps (the feet alternate).
+
+    On the flat a step lands one stride ahead of the stance foot. Over a change of level a
+    landing keeps the whole sole on one level segment, ``EDGE_ROOM`` from its ends: a foot
+    never skips a tread; on a tread it stands at the centre. ``"over"``: each foot goes to
+    the next tread; ``"to"``: the trailing foot joins the leading one on its tread.
+    """
+    seg = hallway.segments()
+    starts = seg[1:, 0]
+
+    def index(x):
+        return int(np.searchsorted(starts, x, side="right"))
+
+    def place(i, cand):
+        x0, x1, _ = seg[i]
+        if x1 - x0 < TREAD_MAX:
+            return 0.5 * (x0 + x1) + 0.5 * (FOOT_BACK - FOOT_FRONT)
+        lo, hi = x0 + FOOT_BACK + EDGE_ROOM, x1 - FOOT_FRONT - EDGE_ROOM
+        return float(np.clip(cand, lo, hi))
+
+    out: list[float] = []
+    swing_x, stance_x = 0.0, 0.0
+    for _ in range(200):  # bounded: a hallway is at most a few metres
+        i_s, i_w = index(stance_x), index(swing_x)
+        short = seg[i_s, 1] - seg[i_s, 0] < TREAD_MAX
+        cand = stance_x + stride
+        if mode == "to" and i_w < i_s and short:
+            x = stance_x  # join the leading foot on its tread
+        elif short:
+            x = place(min(i_s + 1, len(seg) - 1), cand)
+        else:
+            i_c = min(index(cand), i_s + 1)
+            x = place(i_c, cand)
+            if x < stance_x + 0.08 and i_c == i_s and i_s + 1 < len(seg):
+                x = place(i_s + 1, cand)  # too near the edge ahead: onto the next level
+        if x > x_end:
+            break
+        out.append(float(x))
+        swing_x, stance_x = stance_x, x
+    return out
 
 
 def generate_walk(
@@ -105,17 +198,26 @@ def generate_walk(
     sway = float(rng.uniform(0.01, 0.03))
     t_stand0, t_stand1, t_settle = (dt * round(float(rng.uniform(0.4, 0.7)) / dt) for _ in range(3))
     first = LF if rng.uniform() < 0.5 else RF
-
-    # Footsteps: the swing foot goes one stride ahead of the stance foot; the last closes up.
-    n_steps = max(2, int((hallway.length - 0.3) // stride))
+    if hallway.ground:
+        # Stairs: a deeper crouch (the stance leg reaches down a riser), one gait per walk.
+        walk_h = h0 - float(rng.uniform(*STAIR_CROUCH))
+        mode = "over" if rng.uniform() < STEP_OVER else "to"
+        landings = _footholds(hallway, stride, mode, hallway.length - 0.3)
+    else:
+        # Footsteps: the swing foot goes one stride ahead of the stance foot.
+        n_steps = max(2, int((hallway.length - 0.3) // stride))
+        landings = [stride * (k + 1) for k in range(n_steps)]
     feet_x = {LF: 0.0, RF: 0.0}
     feet_y = {LF: n0[LF, 1], RF: n0[RF, 1]}
     steps = []  # (foot, t_start, x_from, x_to, y_from, y_to)
     t = t_stand0 + t_settle
     swing = first
-    for k in range(n_steps + 1):
+    for k in range(len(landings) + 1):
         other = RF if swing == LF else LF
-        x_to = feet_x[other] + (stride if k < n_steps else 0.0)
+        if hallway.ground:
+            x_to = landings[k] if k < len(landings) else feet_x[other]
+        else:  # the same arithmetic as the landings above (kept bit for bit)
+            x_to = feet_x[other] + (stride if k < len(landings) else 0.0)
         y_to = width if swing == LF else -width
         steps.append((swing, t, feet_x[swing], x_to, feet_y[swing], y_to))
         feet_x[swing], feet_y[swing] = x_to, y_to
@@ -130,12 +232,13 @@ def generate_walk(
     contact = np.ones((T, 4), dtype=bool)
     contact[:, [LH, RH]] = False
     # Feet: piecewise, each step moves one foot; between steps both rest.
+    ground_of = hallway.ground_at
     for foot in (LF, RF):
-        ee[:, foot] = [0.0, n0[foot, 1], foot_z[foot - LF]]
+        ee[:, foot] = [0.0, n0[foot, 1], foot_z[foot - LF] + float(ground_of(0.0))]
     # Phase boundaries lie on the frame grid; a tolerance keeps rounding from labelling the
     # landing frame (foot down, at rest) or the lift-off frame as swinging.
     eps = 1e-6 * dt
-    swings = []  # (foot, swing frames, lift profile) for the final foot heights
+    swings = []  # (foot, swing frames, lift profile, base height, lift) for the final heights
     for foot, t0, xa, xb, ya, yb in steps:
         after = times >= t0 + t_single - eps
         during = (times > t0 + eps) & ~after
@@ -146,9 +249,30 @@ def generate_walk(
         ee[during, foot, 2] = foot_z[foot - LF] + lift * np.sin(np.pi * s[during])
         # Lift profile sqrt(sin(pi s)): the foot clears the floor from the first swing frame
         # even where a crouch leaves only a few centimetres of lift.
-        swings.append((foot, during, np.sqrt(np.sin(np.pi * s[during]))))
+        prof = np.sqrt(np.sin(np.pi * s[during]))
+        za, zb = float(ground_of(xa)), float(ground_of(xb))
+        # Up a riser the foot rises early, down one it moves out first and lowers late.
+        if zb > za:
+            mz = _minjerk(np.clip(s[during] / 0.6, 0.0, 1.0))
+        elif zb < za:
+            mz = _minjerk(np.clip((s[during] - 0.4) / 0.6, 0.0, 1.0))
+        else:
+            mz = np.zeros(int(during.sum()))
+        base = za + (zb - za) * mz
+        step_lift = lift
+        if hallway.ground:
+            # Enough lift for the sole to clear every level under it along the swing.
+            x = ee[during, foot, 0] + 0.5 * (FOOT_FRONT - FOOT_BACK)
+            under = hallway.ground_max_near(x, 0.5 * (FOOT_FRONT + FOOT_BACK))
+            need = (under + SOLE_CLEARANCE - base) / np.maximum(prof, 0.2)
+            step_lift = max(lift, float(need.max(initial=0.0)))
+        swings.append((foot, during, prof, base, step_lift))
         ee[after, foot, :2] = [xb, yb]
+        ee[after, foot, 2] = foot_z[foot - LF] + zb
         contact[during, foot] = False
+    # The ground each frame's pose stands on, and the pelvis's path over it (a 0.4 s blend).
+    ground = pose_ground(hallway, ee[:, [LF, RF], 0], contact[:, [LF, RF]])
+    ground_s = _blend(ground, int(round(0.4 / dt))) if hallway.ground else ground
 
     # Pelvis: forward through the feet's midpoint at each double support; sway over the stance foot.
     knot_t = [0.0, t_stand0 + t_settle]
@@ -194,6 +318,7 @@ def generate_walk(
             body,
             times,
             root,
+            ground_s,
             walk_window,
             h0,
             lands[coupled[i]],
@@ -208,8 +333,14 @@ def generate_walk(
     # A crouched leg lifts its foot less (keeps the swing within the robot's knee range, so
     # the robot's foot really leaves the floor and comes down at the landing frame).
     room = np.maximum(LIFT_ROOM - (h0 - root[:, 2]), 0.0)
-    for foot, during, prof in swings:
-        ee[during, foot, 2] = foot_z[foot - LF] + np.minimum(lift, room[during]) * prof
+    for foot, during, prof, base, step_lift in swings:
+        if hallway.ground:
+            ee[during, foot, 2] = foot_z[foot - LF] + base + step_lift * prof
+        else:
+            ee[during, foot, 2] = foot_z[foot - LF] + np.minimum(lift, room[during]) * prof
+    root[:, 2] += ground_s  # from here on the pelvis in the world
+    if hallway.ground:
+        _fit_pelvis(body, root, ee, contact)
     kept = []
     for ep in holds:
         # The other hand's crouch may move this one out of reach: skip that grasp.
@@ -230,10 +361,45 @@ def generate_walk(
     ee[:, LH], ee[:, RH] = rest[:, 0], rest[:, 1]
     for i in range(2):
         _write_hand([ep for ep in kept if ep["i"] == i], times, rest[:, i], ee, contact)
-    return DemoTargets(name, times, root, ee, contact, hallway)
+    return DemoTargets(name, times, root, ee, contact, hallway, ground)
 
 
-def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> list[dict]:
+# Kept inside the legs' reach (m): the root's height above a foot contact point.
+REACH_MARGIN = 0.01
+
+
+def _fit_pelvis(body: BodyModel, root: np.ndarray, ee: np.ndarray, contact: np.ndarray) -> None:
+    """Keep the pelvis where both legs reach their feet (writes ``root`` and swing feet).
+
+    The pelvis goes as near its walking height above the ground as the legs allow
+    (``BodyModel.foot_reach``: a stance leg on the tread below reaches only so far down, a
+    swing leg lifts its foot only so far up); where no height serves both, the stance feet
+    win and the swing foot lifts less.
+    """
+    if body.foot_reach is None:
+        raise ValueError("walks over uneven ground need BodyModel.foot_reach")
+    feet = ee[:, [LF, RF]]
+    lo, hi = body.foot_reach(feet[..., 0] - root[:, None, 0])  # (T, 2)
+    z_lo = (feet[..., 2] + lo).max(axis=1) + REACH_MARGIN
+    z_hi = (feet[..., 2] + hi).min(axis=1) - REACH_MARGIN
+    stance = contact[:, [LF, RF]]
+    z_hi_stance = np.where(stance, feet[..., 2] + hi, np.inf).min(axis=1) - REACH_MARGIN
+    z = np.where(z_lo <= z_hi, np.clip(root[:, 2], z_lo, z_hi), np.minimum(root[:, 2], z_hi_stance))
+    root[:, 2] = z
+    for j, foot in enumerate((LF, RF)):
+        swing = ~stance[:, j]
+        ee[swing, foot, 2] = np.minimum(ee[swing, foot, 2], z[swing] - lo[swing, j] - REACH_MARGIN)
+
+
+def _blend(x: np.ndarray, width: int) -> np.ndarray:
+    """Moving average of ``x`` over ``width`` frames (edges held): a smooth change of level."""
+    if width < 2:
+        return x.copy()
+    pad = np.pad(x, (width // 2, width - 1 - width // 2), mode="edge")
+    return np.convolve(pad, np.full(width, 1.0 / width), mode="valid")
+
+
+def _plan_hand(rng, i, hallway, body, times, root, ground, window, h0, lands, lifts) -> list[dict]:
     """Grasps of hand ``i`` (0 = LH, 1 = RH): one per stride of its coupled foot.
 
     The hand touches down on a surface beside it as the coupled foot lands, keeps it through
@@ -260,7 +426,9 @@ def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> 
             ys = [side * (s.near_edge + dd) for dd in (d, d + 0.06, d + 0.12)]
         else:
             ys = [0.5 * (s.y0 + s.y1)]
-        h = float(np.clip(s.z + rng.uniform(-0.1, -0.04), h0 - CROUCH_MAX, h0 - 0.04))
+        # Crouch heights count from the ground by the surface (its highest level).
+        z_g = float(hallway.ground_max_near(0.5 * (s.x0 + s.x1), 0.5 * (s.x1 - s.x0)))
+        h = float(np.clip(s.z - z_g + rng.uniform(-0.1, -0.04), h0 - CROUCH_MAX, h0 - 0.04))
         deeper = np.arange(h - 0.03, h0 - CROUCH_MAX - 1e-9, -0.03).tolist()
         style[s] = [(y, hh) for hh in [h, *deeper, h0 - CROUCH_MAX] for y in ys]
     bias = float(rng.uniform(-0.03, 0.03))  # how far ahead within the reachable span
@@ -283,7 +451,7 @@ def _plan_hand(rng, i, hallway, body, times, root, window, h0, lands, lifts) -> 
                 rel = np.empty((len(x), len(idx), 3))
                 rel[..., 0] = x[:, None] - root[idx, 0]
                 rel[..., 1] = y - root[idx, 1]
-                rel[..., 2] = s.z - min(h, float(root[idx, 2].min()))
+                rel[..., 2] = s.z - (ground[idx] + min(h, float(root[idx, 2].min())))
                 ok = body.reachable(i, rel.reshape(-1, 3)).reshape(len(x), len(idx)).all(axis=1)
                 if ok.any():
                     break

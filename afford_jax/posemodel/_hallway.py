@@ -6,6 +6,12 @@ origin, floor at z = 0). The floor is implicit and unbounded. Tables are deep
 rectangles whose near edge lies 0.3-0.5 m to the side of the path at heights
 0.65-0.95 m (typical tables); rails are 5 cm wide bars at 0.8-0.95 m. Distances to surfaces feed
 the contact segmentation.
+
+A hallway's ground may change height along the path (:func:`random_stair_hallway`): a
+single step or a flight of stairs, up or down, as level segments ``(x_start, z)`` that hold
+from ``x_start`` to the next segment's start (the first from ``-inf``). Treads and
+platforms are support surfaces for the feet (:meth:`Hallway.boxes`), solid down to the floor
+below them (their risers).
 """
 
 from __future__ import annotations
@@ -45,19 +51,57 @@ class Surface:
         return [self.x0, self.x1, self.y0, self.y1, self.z]
 
 
+# Lateral half-extent of treads and platforms as support boxes (m): wider than any stance.
+GROUND_HALF_WIDTH = 2.0
+
+
 @dataclass(frozen=True)
 class Hallway:
-    """A straight hallway: its length along +x and its support surfaces (floor implicit)."""
+    """A straight hallway: its length along +x, its support surfaces (floor implicit) and
+    its ground: level segments ``(x_start, z)`` along the path (empty: the floor, z = 0)."""
 
     length: float
     surfaces: tuple[Surface, ...] = field(default_factory=tuple)
+    ground: tuple[tuple[float, float], ...] = field(default_factory=tuple)
 
     def mirrored(self) -> Hallway:
-        return Hallway(self.length, tuple(s.mirrored() for s in self.surfaces))
+        return Hallway(self.length, tuple(s.mirrored() for s in self.surfaces), self.ground)
+
+    def segments(self) -> np.ndarray:
+        """Level ground segments as rows ``(x0, x1, z)``, first from -inf, last to +inf."""
+        if not self.ground:
+            return np.array([[-np.inf, np.inf, 0.0]])
+        g = np.asarray(self.ground, dtype=np.float64)
+        x0 = np.r_[-np.inf, g[1:, 0]]
+        x1 = np.r_[g[1:, 0], np.inf]
+        return np.c_[x0, x1, g[:, 1]]
+
+    def ground_at(self, x: np.ndarray) -> np.ndarray:
+        """Ground height under positions ``x`` along the path (any shape)."""
+        x = np.asarray(x, dtype=np.float64)
+        if not self.ground:
+            return np.zeros_like(x)
+        g = np.asarray(self.ground, dtype=np.float64)
+        return g[np.clip(np.searchsorted(g[:, 0], x, side="right") - 1, 0, len(g) - 1), 1]
+
+    def ground_max_near(self, x: np.ndarray, reach: float) -> np.ndarray:
+        """Highest ground within ``reach`` of positions ``x`` along the path."""
+        x = np.asarray(x, dtype=np.float64)
+        out = self.ground_at(x)
+        for x0, x1, z in self.segments():
+            near = (x + reach >= x0) & (x - reach < x1)
+            out = np.where(near, np.maximum(out, z), out)
+        return out
 
     def boxes(self) -> np.ndarray:
-        """Surfaces as rows ``(x0, x1, y0, y1, z)``. Shape: (S, 5)."""
-        return np.array([s.as_row() for s in self.surfaces], dtype=np.float64).reshape(-1, 5)
+        """Support surfaces as rows ``(x0, x1, y0, y1, z)``: the hands' surfaces, then the
+        ground's raised treads and platforms (the floor z = 0 is implicit). Shape: (S, 5)."""
+        rows = [s.as_row() for s in self.surfaces]
+        w = GROUND_HALF_WIDTH
+        for x0, x1, z in self.segments():
+            if z != 0.0:
+                rows.append([max(x0, -w), min(x1, self.length + w), -w, w, z])
+        return np.array(rows, dtype=np.float64).reshape(-1, 5)
 
 
 def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hallway:
@@ -93,6 +137,71 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
             y_near, y_far = side * edge, side * (edge + depth)
             surfaces.append(Surface(kind, a, b, min(y_near, y_far), max(y_near, y_far), z))
     return Hallway(length, tuple(surfaces))
+
+
+# Stairs and steps of the demonstrations (m): rises, runs, steps per flight; the share of
+# walks with nothing beside them for the hands.
+NO_SUPPORT = 0.15
+RISE_RANGE = (0.10, 0.18)
+RUN_RANGE = (0.25, 0.35)
+FLIGHT_STEPS = (2, 5)
+
+
+def random_stair_hallway(
+    rng: np.random.Generator,
+    length: float | None = None,
+    support: bool = True,
+    ground: Hallway | None = None,
+) -> Hallway:
+    """A hallway 3.5-6 m long whose ground steps up or down: one step or a flight of stairs.
+
+    Up or down alike; a single step with probability 0.4, else a flight of 2-5 steps, rises
+    of 0.10-0.18 m and runs of 0.25-0.35 m (one of each per hallway). The change begins
+    1.0-1.8 m along the path and the ground is level after it (a platform, a landing) to the
+    end. Support along the walk (as in the hallways: both sides with probability 0.5, one
+    side else) as pieces 0.6-1.4 m long: a table beside level ground or a ledge (a wall
+    top, 5 cm wide, stepping with the stairs), tops 0.7-0.9 m above the ground beside
+    them (the middle of a piece over a change); nothing without ``support``. ``ground``
+    (a hallway) keeps its length and ground and draws only the support beside it.
+    """
+    if ground is not None:
+        return _stair_support(rng, Hallway(ground.length, (), ground.ground), support)
+    length = float(rng.uniform(3.5, 6.0)) if length is None else float(length)
+    rise = float(rng.uniform(*RISE_RANGE))
+    run = float(rng.uniform(*RUN_RANGE))
+    n = 1 if rng.uniform() < 0.4 else int(rng.integers(FLIGHT_STEPS[0], FLIGHT_STEPS[1] + 1))
+    sign = 1.0 if rng.uniform() < 0.5 else -1.0
+    x_first = float(rng.uniform(1.0, 1.8))
+    z0 = 0.0 if sign > 0 else n * rise
+    ground = [(-np.inf, z0)] + [(x_first + i * run, z0 + sign * (i + 1) * rise) for i in range(n)]
+    ground = tuple((float(x), float(z)) for x, z in ground)
+    return _stair_support(rng, Hallway(length, (), ground), support)
+
+
+def _stair_support(rng: np.random.Generator, hallway: Hallway, support: bool) -> Hallway:
+    length = hallway.length
+    surfaces: list[Surface] = []
+    u = float(rng.uniform())
+    sides = () if not support else (1, -1) if u < 0.5 else (int(rng.choice([1, -1])),)
+    for side in sides:
+        edge = float(rng.uniform(0.3, 0.45))
+        x, x_end = float(rng.uniform(0.0, 0.3)), length - float(rng.uniform(0.3, 0.6))
+        while x_end - x > 0.3:
+            # One piece: a table beside level ground, else a ledge piece (a wall top that
+            # steps with the stairs).
+            b = min(x + float(rng.uniform(0.6, 1.4)), x_end)
+            z_lo = float(hallway.ground_at(np.array([x, b])).min())
+            z_hi = float(hallway.ground_max_near(0.5 * (x + b), 0.5 * (b - x)))
+            level = z_hi - z_lo < 1e-9
+            kind = "table" if level and rng.uniform() < 0.6 else "ledge"
+            depth = float(rng.uniform(0.5, 0.9)) if kind == "table" else RAIL_WIDTH
+            y = (side * edge, side * (edge + depth))
+            z = 0.5 * (z_lo + z_hi) + float(
+                rng.uniform(0.7, 0.9) if level else rng.uniform(0.75, 0.9)
+            )
+            surfaces.append(Surface(kind, x, b, min(y), max(y), z))
+            x = b + float(rng.uniform(0.0, 0.2))
+    return Hallway(length, tuple(surfaces), hallway.ground)
 
 
 def surface_distance(points: np.ndarray, boxes: np.ndarray) -> np.ndarray:

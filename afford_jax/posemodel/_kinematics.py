@@ -163,10 +163,50 @@ class HandReach:
         return out
 
 
+class FootReach:
+    """How high the root link may stand above a foot's contact point, by the foot's offset.
+
+    Decided by the robot's own IK from the neutral pose (left leg, its neutral lateral
+    offset, mirrored for the right) on ``dx`` (the contact point's offset along the walking
+    direction from the root) every 5 cm and depths every ``spacing``: ``__call__(dx)``
+    returns the least and the greatest height of the root above the contact point the leg
+    reaches (interpolated between lattice columns, each shrunk by ``spacing``).
+    """
+
+    DX = np.arange(-0.45, 0.451, 0.05)
+
+    def __init__(self, robot, spacing: float = 0.005, tol: float = 2e-3):
+        h0 = float(robot.neutral_root_height)
+        n0 = neutral_ee_rel(robot)
+        lf = EE_NAMES.index("LF")
+        depth = np.arange(0.4 * h0, 1.15 * h0, spacing)
+        dx, d = np.meshgrid(self.DX, depth, indexing="ij")
+        pts = np.stack([dx.ravel(), np.full(dx.size, n0[lf, 1]), n0[lf, 2] - d.ravel()], axis=1)
+        root = root_poses(robot, np.zeros((1, 3)))[0]
+        n = len(pts)
+        _, err = solve_ee(
+            robot,
+            np.broadcast_to(robot.neutral, (n, len(robot.joint_names))),
+            np.full(n, lf, dtype=np.int32),
+            pts,
+            np.broadcast_to(root, (n, 7)),
+        )
+        ok = (err < tol).reshape(dx.shape)
+        lo = np.where(ok.any(axis=1), np.where(ok, d, np.inf).min(axis=1) + spacing, np.nan)
+        hi = np.where(ok.any(axis=1), np.where(ok, d, -np.inf).max(axis=1) - spacing, np.nan)
+        self.lo, self.hi = lo, hi
+
+    def __call__(self, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        dx = np.asarray(dx, dtype=np.float64)
+        return np.interp(dx, self.DX, self.lo), np.interp(dx, self.DX, self.hi)
+
+
 def body_model(robot) -> BodyModel:
-    """The demonstrator's body taken from the robot: neutral contacts, root height, hand reach."""
+    """The demonstrator's body taken from the robot: neutral contacts, root height, hand and
+    foot reach."""
     return BodyModel(
         neutral_ee_rel=neutral_ee_rel(robot),
         neutral_root_height=float(robot.neutral_root_height),
         reachable=HandReach(robot),
+        foot_reach=FootReach(robot),
     )

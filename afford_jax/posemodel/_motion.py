@@ -6,7 +6,8 @@ joint vector per frame, plus the supporting surfaces of its scene. The
 analysis runs forward kinematics (``afford_jax.robot.contact_points``),
 detects contacts (``_segment``), and expresses the contact points in the
 heading-aligned frame below the root, with the heading of the motion's overall
-walking direction.
+walking direction; heights count from the ground the pose stands on (``Motion.ground``:
+a tread, a platform; the floor when it is not given).
 """
 
 from __future__ import annotations
@@ -29,6 +30,9 @@ class Motion:
     q: np.ndarray  # joint vectors in the robot's joint order. Shape: (T, n_q)
     boxes: np.ndarray  # support surfaces (x0, x1, y0, y1, z) besides the floor. Shape: (S, 5)
     contact: np.ndarray | None = None  # ground-truth contacts when known (synthetic). Shape: (T, 4)
+    # Height of the ground each frame's pose stands on (the highest ground under its feet);
+    # None: the floor, z = 0. Shape: (T,)
+    ground: np.ndarray | None = None
 
     @property
     def dt(self) -> float:
@@ -44,6 +48,7 @@ class MotionAnalysis:
     ee_world: np.ndarray  # FK contact points. Shape: (T, 4, 3)
     ee_rel: np.ndarray  # contact points, heading-aligned frame below the root. Shape: (T, 4, 3)
     advance: np.ndarray  # root advance along the walking direction (m). Shape: (T,)
+    ground: np.ndarray  # height of the ground each pose stands on (m). Shape: (T,)
 
 
 def to_heading_frame(points: np.ndarray, root_xy: np.ndarray, direction: np.ndarray) -> np.ndarray:
@@ -82,10 +87,18 @@ def analyse_motion(
     ee_world = contact_points_np(robot, motion.q, motion.root)
     contact = detect_contacts(ee_world, motion.dt, motion.boxes, params, contact_height)
     direction = path_direction(motion.root[:, :2])
+    ground = np.zeros(len(motion.t)) if motion.ground is None else np.asarray(motion.ground, float)
+    if ground.shape != (len(motion.t),):
+        raise ValueError(
+            f"motion {motion.name!r}: ground has shape {ground.shape}, expected ({len(motion.t)},)"
+        )
+    ee_rel = to_heading_frame(ee_world, motion.root[:, :2], direction)
+    ee_rel[..., 2] -= ground[:, None]
     return MotionAnalysis(
         contact=contact,
         phases=support_phases(contact),
         ee_world=ee_world,
-        ee_rel=to_heading_frame(ee_world, motion.root[:, :2], direction),
+        ee_rel=ee_rel,
         advance=(motion.root[:, :2] - motion.root[:1, :2]) @ direction,
+        ground=ground,
     )

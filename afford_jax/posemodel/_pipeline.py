@@ -33,6 +33,12 @@ from afford_jax.posemodel._vocabulary import (
 )
 
 DEFAULT_N_MOTIONS = 137
+# Walks over a step or stairs (up or down, with or without a hand on a table or ledge)
+# beside the hallway walks. The shipped models are built without them: with 40 (20 and
+# their mirrors) the n-gram model prefers feet-only plans in the paper's hallways (no hand
+# contact left in Table I; docs/measurements.md), so they are an option of
+# ``afford-jax poses --stairs N`` until the two agree.
+DEFAULT_N_STAIRS = 0
 DEFAULT_SEED = 0
 NGRAM_ORDER = 5
 
@@ -58,14 +64,15 @@ class PoseModels:
 def tokens_and_transitions(
     vocab, motions, analyses
 ) -> tuple[list[list[str]], list[tuple[str, str, float]]]:
-    """Token sentences of analysed motions, and their ``(prev, next, displacement)`` triples."""
+    """Token sentences of analysed motions, and their ``(prev, next, displacement, rise)``."""
     sentences, transitions = [], []
     for _motion, an in zip(motions, analyses, strict=False):
         toks, src = phase_tokens(vocab, an.phases, an.ee_rel)
         sentences.append(toks)
         for a, b, pa, pb in zip(toks[:-1], toks[1:], src[:-1], src[1:], strict=False):
-            d = an.advance[an.phases[pb].mid] - an.advance[an.phases[pa].mid]
-            transitions.append((a, b, float(d)))
+            ma, mb = an.phases[pa].mid, an.phases[pb].mid
+            d = an.advance[mb] - an.advance[ma]
+            transitions.append((a, b, float(d), float(an.ground[mb] - an.ground[ma])))
     return sentences, transitions
 
 
@@ -88,7 +95,7 @@ def build_pose_models(
         for ph in an.phases[1:-1]:
             ee, rh = pools.setdefault(ph.support, ([], []))
             ee.append(an.ee_rel[ph.mid])
-            rh.append(motion.root[ph.mid, 2])
+            rh.append(motion.root[ph.mid, 2] - an.ground[ph.mid])
     samples = {s: (np.array(ee), np.array(rh)) for s, (ee, rh) in pools.items()}
     geom = cluster_poses(samples, neutral_ee_rel(robot), robot.neutral_root_height, counts, seed)
     vocab = place_on_robot(robot, geom, {})
@@ -106,13 +113,15 @@ def regenerate(
     n_motions: int = DEFAULT_N_MOTIONS,
     seed: int = DEFAULT_SEED,
     out_dir: str | Path | None = None,
+    n_stairs: int = DEFAULT_N_STAIRS,
 ) -> dict:
-    """Generate the synthetic corpus and write vocabulary, corpus, translation and ARPA files."""
+    """Generate the synthetic corpus (``n_motions`` hallway walks, ``n_stairs`` walks over a
+    step or stairs) and write vocabulary, corpus, translation and ARPA files."""
     from afford_jax.posemodel._demonstrations import synthetic_motions
     from afford_jax.robot import Robot
 
     robot = Robot.load(robot_name)
-    motions = synthetic_motions(robot, n_motions, seed)
+    motions = synthetic_motions(robot, n_motions, seed, n_stairs=n_stairs)
     models = build_pose_models(robot, motions, seed=seed)
     out = Path(out_dir) if out_dir is not None else DATA_DIR
     out.mkdir(parents=True, exist_ok=True)
@@ -128,6 +137,7 @@ def regenerate(
     report = {
         "robot": robot.name,
         "motions": len(motions),
+        "stair_motions": int(n_stairs),
         "frames": int(sum(len(m.t) for m in motions)),
         "poses": int(len(models.vocabulary.names)),
         "segmentation_agreement": float(agree),
@@ -151,23 +161,25 @@ def regenerate(
 
 
 def synthetic_token_corpus(
-    n_motions: int = DEFAULT_N_MOTIONS, seed: int = DEFAULT_SEED
+    n_motions: int = DEFAULT_N_MOTIONS, seed: int = DEFAULT_SEED, n_stairs: int = DEFAULT_N_STAIRS
 ) -> list[list[str]]:
     """Token sentences of the synthetic demonstrations of ARMAR-4 (one per motion).
 
-    The default corpus (137 motions, seed 0) ships in ``posemodel/data`` and is read
-    from there; other sizes or seeds are generated (IK over every frame: minutes).
+    The default corpus (137 hallway motions, no stair motions, seed 0) ships in
+    ``posemodel/data`` and is read from there; other sizes or seeds are generated (IK over
+    every frame: tens of seconds).
     """
     if n_motions < 1:
         raise ValueError(f"n_motions must be >= 1, got {n_motions}")
-    if (n_motions, seed) == (DEFAULT_N_MOTIONS, DEFAULT_SEED) and corpus_path().exists():
+    default = (DEFAULT_N_MOTIONS, DEFAULT_SEED, DEFAULT_N_STAIRS)
+    if (n_motions, seed, n_stairs) == default and corpus_path().exists():
         return read_srilm_text(corpus_path())
     from afford_jax.posemodel._demonstrations import synthetic_motions
     from afford_jax.robot import Robot
 
     robot = Robot.load("armar4")
     vocab = load_vocabulary("armar4", robot)
-    motions = synthetic_motions(robot, n_motions, seed)
+    motions = synthetic_motions(robot, n_motions, seed, n_stairs=n_stairs)
     analyses = [analyse_motion(robot, m) for m in motions]
     return tokens_and_transitions(vocab, motions, analyses)[0]
 
