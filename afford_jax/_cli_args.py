@@ -147,8 +147,8 @@ def poses(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--stairs",
         type=int,
-        default=0,
-        help="synthetic walks over a step or stairs, up or down (default: 0, as shipped)",
+        default=40,
+        help="synthetic walks over a step or stairs, up or down (default: 40)",
     )
     p.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
     p.add_argument(

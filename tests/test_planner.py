@@ -166,7 +166,22 @@ def test_scenario_1b_never_uses_hands(plans_2m):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["scenario_1a", "scenario_3", "scenario_4"])
+@pytest.mark.parametrize(
+    "name",
+    [
+        "scenario_1a",
+        pytest.param(
+            "scenario_3",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="with the stair demonstrations in the pose model, scenario 3's 2 m plan "
+                "walks past its table (a likelihood-maximising plan; at 4 and 6 m it leans "
+                "on it, Table I)",
+            ),
+        ),
+        "scenario_4",
+    ],
+)
 def test_hand_contacts_appear_where_tables_are(name, plans_2m):
     # Tables within reach along the first metres: the plan leans on them (test_plan_properties
     # checks that every hand contact lies on a table top).

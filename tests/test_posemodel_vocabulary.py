@@ -18,6 +18,7 @@ from afford_jax.posemodel import (
     mirror_support,
     synthetic_token_corpus,
 )
+from afford_jax.posemodel._vocabulary import STAIR_COUNTS
 from afford_jax.robot import EE_NAMES
 
 
@@ -27,9 +28,18 @@ def vocab(robot):
 
 
 def test_counts_per_support_pose(vocab):
+    stairs = vocab.stair_mask()
     for s in SUPPORT_POSES:
-        assert 8 <= len(vocab.of_support(s)) <= 16, s
-    assert 100 <= len(vocab.names) <= 120  # "about 111" as in the paper
+        idx = vocab.of_support(s)
+        assert 8 <= int((~stairs[idx]).sum()) <= 16, s
+        assert int(stairs[idx].sum()) <= STAIR_COUNTS[s] - (s == "LFRF"), s  # LFRF_1 aside
+    assert 100 <= int((~stairs).sum()) <= 120  # "about 111" level poses, as in the paper
+    assert stairs.any()  # and poses learned on stairs, numbered after the level ones
+    for s in SUPPORT_POSES:
+        k = [int(n.split("_")[1]) for n in vocab.names[vocab.of_support(s)]]
+        level_k = [kk for kk, st in zip(k, stairs[vocab.of_support(s)], strict=True) if not st]
+        stair_k = [kk for kk, st in zip(k, stairs[vocab.of_support(s)], strict=True) if st]
+        assert not stair_k or min(stair_k) > max(level_k), s
 
 
 def test_neutral_pose(vocab, robot):
@@ -102,7 +112,15 @@ def test_models_ship_and_agree_with_the_vocabulary(vocab):
     assert list(translation.names) == list(vocab.names)
     assert translation.table.dtype == np.float32 and np.isfinite(translation.table).all()
     corpus = synthetic_token_corpus()
-    assert len(corpus) == 137
+    assert len(corpus) == 137 + 40  # hallway walks, then walks over a step or stairs
+    # The stair poses are used on the stairs, not in the hallways.
+    stair = {str(n) for n in vocab.names[vocab.stair_mask()]}
+    assert not any(t in stair for s in corpus[:137] for t in s)
+    assert sum(t in stair for s in corpus[137:] for t in s) > 40
+    # The translation model's vertical displacement follows the stairs: up and down.
+    assert translation.rise is not None
+    seen = translation.source == 2
+    assert translation.rise[seen].max() > 0.05 and translation.rise[seen].min() < -0.05
     assert all(s[0] == NEUTRAL_POSE and s[-1] == NEUTRAL_POSE for s in corpus)
     model = load_default_model()
     assert model.order == 5

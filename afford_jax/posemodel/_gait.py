@@ -55,9 +55,10 @@ EDGE_ROOM = 0.03
 SOLE_CLEARANCE = 0.02
 # A level segment shorter than this is a tread (one stance on it, centred).
 TREAD_MAX = 0.6
-# Share of stair walks stepping over (one foot per tread); the others step to (both feet
-# on each tread, the careful gait of a robot leaning on a rail).
-STEP_OVER = 0.5
+# Share of stair walks stepping over (one foot per tread, the human gait); the others step
+# to (both feet on each tread). 1: with half of them stepping to, the paper's hallways took
+# 1.5-8 times the search iterations and lost hand contacts (docs/measurements.md).
+STEP_OVER = 1.0
 # Deepest crouch on stairs: the stance leg also reaches down a riser.
 STAIR_CROUCH = (0.12, 0.19)
 

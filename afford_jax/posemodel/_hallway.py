@@ -140,8 +140,11 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
 
 
 # Stairs and steps of the demonstrations (m): rises, runs, steps per flight; the share of
-# walks with nothing beside them for the hands.
-NO_SUPPORT = 0.15
+# walks with nothing beside them for the hands. 0, as for the hallway walks: whole feet-only
+# sentences (15 % of 40 walks) made the n-gram model's plans in the paper's hallways drop
+# every hand contact (docs/measurements.md, "Stair demonstrations"); the stair walks still
+# walk stretches without a hand on anything, where a ledge or a table is out of reach.
+NO_SUPPORT = 0.0
 RISE_RANGE = (0.10, 0.18)
 RUN_RANGE = (0.25, 0.35)
 FLIGHT_STEPS = (2, 5)
@@ -159,9 +162,9 @@ def random_stair_hallway(
     of 0.10-0.18 m and runs of 0.25-0.35 m (one of each per hallway). The change begins
     1.0-1.8 m along the path and the ground is level after it (a platform, a landing) to the
     end. Support along the walk (as in the hallways: both sides with probability 0.5, one
-    side else) as pieces 0.6-1.4 m long: a table beside level ground or a ledge (a wall
-    top, 5 cm wide, stepping with the stairs), tops 0.7-0.9 m above the ground beside
-    them (the middle of a piece over a change); nothing without ``support``. ``ground``
+    side else) as pieces 0.6-1.4 m long (0.4-0.7 m over a change of level): a table beside
+    level ground or a ledge (a wall top, 5 cm wide, stepping with the stairs), tops 0.7-0.9 m
+    above the highest ground beside them; nothing without ``support``. ``ground``
     (a hallway) keeps its length and ground and draws only the support beside it.
     """
     if ground is not None:
@@ -193,12 +196,15 @@ def _stair_support(rng: np.random.Generator, hallway: Hallway, support: bool) ->
             z_lo = float(hallway.ground_at(np.array([x, b])).min())
             z_hi = float(hallway.ground_max_near(0.5 * (x + b), 0.5 * (b - x)))
             level = z_hi - z_lo < 1e-9
+            if not level:
+                # Over a change of level a piece spans about two treads.
+                b = min(x + float(rng.uniform(0.4, 0.7)), x_end)
+                z_lo = float(hallway.ground_at(np.array([x, b])).min())
+                z_hi = float(hallway.ground_max_near(0.5 * (x + b), 0.5 * (b - x)))
             kind = "table" if level and rng.uniform() < 0.6 else "ledge"
             depth = float(rng.uniform(0.5, 0.9)) if kind == "table" else RAIL_WIDTH
             y = (side * edge, side * (edge + depth))
-            z = 0.5 * (z_lo + z_hi) + float(
-                rng.uniform(0.7, 0.9) if level else rng.uniform(0.75, 0.9)
-            )
+            z = z_hi + float(rng.uniform(0.7, 0.9))
             surfaces.append(Surface(kind, x, b, min(y), max(y), z))
             x = b + float(rng.uniform(0.0, 0.2))
     return Hallway(length, tuple(surfaces), hallway.ground)

@@ -25,20 +25,19 @@ from afford_jax.posemodel._tokens import (
 from afford_jax.posemodel._translation import TranslationModel, learn_translation, translation_path
 from afford_jax.posemodel._vocabulary import (
     DATA_DIR,
+    STAIR_COUNTS,
     PoseVocabulary,
     cluster_poses,
     load_vocabulary,
+    merge_stair_poses,
     place_on_robot,
     vocabulary_path,
 )
 
 DEFAULT_N_MOTIONS = 137
-# Walks over a step or stairs (up or down, with or without a hand on a table or ledge)
-# beside the hallway walks. The shipped models are built without them: with 40 (20 and
-# their mirrors) the n-gram model prefers feet-only plans in the paper's hallways (no hand
-# contact left in Table I; docs/measurements.md), so they are an option of
-# ``afford-jax poses --stairs N`` until the two agree.
-DEFAULT_N_STAIRS = 0
+# Walks over a step or stairs (up or down, a hand on a table or ledge beside them where it
+# reaches) beside the 137 hallway walks: 20 and their mirror images.
+DEFAULT_N_STAIRS = 40
 DEFAULT_SEED = 0
 NGRAM_ORDER = 5
 
@@ -61,13 +60,37 @@ class PoseModels:
     analyses: list[MotionAnalysis]
 
 
+# A phase is on a change of level when the ground under it changes by more than this, or a
+# supporting foot stands this much below the pose's ground (m).
+STAIR_STEP = 0.03
+
+
+def stair_phases(an: MotionAnalysis, foot_z: np.ndarray) -> list[bool]:
+    """Which phases of an analysed motion lie on a change of level (see ``STAIR_STEP``).
+
+    foot_z: (2,) a resting foot contact point's height above its sole.
+    """
+    out = []
+    for ph in an.phases:
+        g = an.ground[ph.start : ph.stop]
+        feet = an.ee_rel[ph.mid, 2:, 2]
+        on = an.contact[ph.mid, 2:]
+        lower = bool(np.any(on & (feet < foot_z - STAIR_STEP)))
+        out.append(bool(g.max() - g.min() > STAIR_STEP) or lower)
+    return out
+
+
 def tokens_and_transitions(
-    vocab, motions, analyses
+    vocab, motions, analyses, foot_z: np.ndarray | None = None
 ) -> tuple[list[list[str]], list[tuple[str, str, float]]]:
-    """Token sentences of analysed motions, and their ``(prev, next, displacement, rise)``."""
+    """Token sentences of analysed motions, and their ``(prev, next, displacement, rise)``.
+
+    With ``foot_z`` (the resting feet's contact heights), a phase on a change of level is
+    classified among the vocabulary's stair poses, any other among its level poses."""
     sentences, transitions = [], []
     for _motion, an in zip(motions, analyses, strict=False):
-        toks, src = phase_tokens(vocab, an.phases, an.ee_rel)
+        where = None if foot_z is None else stair_phases(an, foot_z)
+        toks, src = phase_tokens(vocab, an.phases, an.ee_rel, where)
         sentences.append(toks)
         for a, b, pa, pb in zip(toks[:-1], toks[1:], src[:-1], src[1:], strict=False):
             ma, mb = an.phases[pa].mid, an.phases[pb].mid
@@ -89,20 +112,29 @@ def build_pose_models(
     if not motions:
         raise ValueError("build_pose_models needs at least one motion")
     analyses = [analyse_motion(robot, m) for m in motions]
-    # Representative frames of every inner phase (the first and last are the neutral stance).
-    pools: dict[str, tuple[list, list]] = {}
+    n0 = neutral_ee_rel(robot)
+    foot_z = n0[2:, 2]
+    # Representative frames of every inner phase (the first and last are the neutral stance),
+    # level phases and phases on a change of level apart.
+    pools: tuple[dict, dict] = ({}, {})
     for motion, an in zip(motions, analyses, strict=False):
-        for ph in an.phases[1:-1]:
-            ee, rh = pools.setdefault(ph.support, ([], []))
+        where = stair_phases(an, foot_z)
+        for i, ph in enumerate(an.phases[1:-1], start=1):
+            ee, rh = pools[int(where[i])].setdefault(ph.support, ([], []))
             ee.append(an.ee_rel[ph.mid])
             rh.append(motion.root[ph.mid, 2] - an.ground[ph.mid])
-    samples = {s: (np.array(ee), np.array(rh)) for s, (ee, rh) in pools.items()}
-    geom = cluster_poses(samples, neutral_ee_rel(robot), robot.neutral_root_height, counts, seed)
+    level, stairs = (
+        {s: (np.array(ee), np.array(rh)) for s, (ee, rh) in pool.items()} for pool in pools
+    )
+    h0 = robot.neutral_root_height
+    geom = cluster_poses(level, n0, h0, counts, seed)
+    if stairs:
+        geom = merge_stair_poses(geom, cluster_poses(stairs, n0, h0, STAIR_COUNTS, seed))
     vocab = place_on_robot(robot, geom, {})
     bad = vocab.names[vocab.ik_err.max(axis=1) > 5e-3]
     if len(bad):
         warnings.warn(f"configuration poses with IK error > 5 mm: {list(bad)}", stacklevel=2)
-    sentences, transitions = tokens_and_transitions(vocab, motions, analyses)
+    sentences, transitions = tokens_and_transitions(vocab, motions, analyses, foot_z)
     vocab = dataclasses.replace(vocab, max_contact_run=max_contact_runs(sentences))
     translation = learn_translation(vocab.names, transitions, min_count=min_count)
     return PoseModels(vocab, sentences, translation, analyses)
@@ -165,7 +197,7 @@ def synthetic_token_corpus(
 ) -> list[list[str]]:
     """Token sentences of the synthetic demonstrations of ARMAR-4 (one per motion).
 
-    The default corpus (137 hallway motions, no stair motions, seed 0) ships in
+    The default corpus (137 hallway and 40 stair motions, seed 0) ships in
     ``posemodel/data`` and is read from there; other sizes or seeds are generated (IK over
     every frame: tens of seconds).
     """
@@ -179,9 +211,11 @@ def synthetic_token_corpus(
 
     robot = Robot.load("armar4")
     vocab = load_vocabulary("armar4", robot)
+    from afford_jax.posemodel._kinematics import neutral_ee_rel
+
     motions = synthetic_motions(robot, n_motions, seed, n_stairs=n_stairs)
     analyses = [analyse_motion(robot, m) for m in motions]
-    return tokens_and_transitions(vocab, motions, analyses)[0]
+    return tokens_and_transitions(vocab, motions, analyses, neutral_ee_rel(robot)[2:, 2])[0]
 
 
 def load_default_model(robot: str = "armar4"):

@@ -19,39 +19,46 @@ from afford_jax.posemodel._segment import Phase
 from afford_jax.posemodel._support import EE_NAMES, NEUTRAL_POSE, support_mask
 
 
-def classify_phase(vocab, support: str, ee_rel: np.ndarray) -> str | None:
+def classify_phase(
+    vocab, support: str, ee_rel: np.ndarray, on_stairs: bool | None = None
+) -> str | None:
     """Name of the configuration pose of ``support`` nearest to contact points ``(4, 3)``.
 
     ``vocab`` is a ``PoseVocabulary`` (or its geometry); returns ``None`` when the
-    vocabulary has no pose of that support.
+    vocabulary has no pose of that support. ``on_stairs`` keeps to the stair poses (True)
+    or the level ones (False) where the vocabulary has both for that support.
     """
     prefix = np.char.partition(np.asarray(vocab.names).astype(str), "_")[:, 0]
     cand = np.flatnonzero(prefix == support)
     cand = cand[np.asarray(vocab.names)[cand] != NEUTRAL_POSE]
+    stairs = getattr(vocab, "stairs", None)
+    if on_stairs is not None and stairs is not None:
+        kept = cand[np.asarray(stairs, dtype=bool)[cand] == on_stairs]
+        cand = kept if len(kept) else cand
     if len(cand) == 0:
         return None
     dev = np.linalg.norm(vocab.ee_rel[cand] - np.asarray(ee_rel)[None], axis=-1).sum(-1)
     return str(vocab.names[cand[int(np.argmin(dev))]])
 
 
-def phase_tokens(vocab, phases: list[Phase], ee_rel: np.ndarray) -> tuple[list[str], list[int]]:
+def phase_tokens(
+    vocab, phases: list[Phase], ee_rel: np.ndarray, on_stairs: list[bool] | None = None
+) -> tuple[list[str], list[int]]:
     """Tokens of a motion's phases, and the phase index behind each token.
 
-    ``ee_rel (T, 4, 3)`` are the motion's contact points in the heading-aligned frame.
+    ``ee_rel (T, 4, 3)`` are the motion's contact points in the heading-aligned frame;
+    ``on_stairs`` (one per phase) classifies a phase among the stair or the level poses.
     The first and last phase are the neutral stance ``LFRF_1``; phases whose support has
     no configuration pose are dropped, and repeated tokens merge (one pose, one token).
     """
     tokens: list[str] = []
     source: list[int] = []
     for i, ph in enumerate(phases):
-        if i == 0 or i == len(phases) - 1:
-            tok = (
-                NEUTRAL_POSE
-                if ph.support == "LFRF"
-                else classify_phase(vocab, ph.support, ee_rel[ph.mid])
-            )
+        where = None if on_stairs is None else bool(on_stairs[i])
+        if (i == 0 or i == len(phases) - 1) and ph.support == "LFRF":
+            tok = NEUTRAL_POSE
         else:
-            tok = classify_phase(vocab, ph.support, ee_rel[ph.mid])
+            tok = classify_phase(vocab, ph.support, ee_rel[ph.mid], where)
         if tok is None or (tokens and tokens[-1] == tok):
             continue
         tokens.append(tok)

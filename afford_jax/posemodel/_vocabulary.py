@@ -40,6 +40,10 @@ LF, RF = EE_NAMES.index("LF"), EE_NAMES.index("RF")
 DEFAULT_COUNTS: dict[str, int] = {
     s: (11 if s == "LFRF" else 10 if s == "LFRFLHRH" else 9) for s in SUPPORT_POSES
 }
+# Stair poses, learned from the phases on a change of level (a foot on the tread below the
+# other, a swing over a tread edge) apart from the level ones and numbered after them: 2 for
+# each side of a mirror pair, one mirror pair for LFRF (3 less the neutral) and LFRFLHRH.
+STAIR_COUNTS: dict[str, int] = {s: (3 if s == "LFRF" else 2) for s in SUPPORT_POSES}
 
 
 @dataclass(frozen=True)
@@ -56,6 +60,8 @@ class PoseVocabulary:
     mirror: np.ndarray  # index of each pose's left/right mirror. Shape: (P,)
     ik_err: np.ndarray  # IK position error of each contact point (m). Shape: (P, 4)
     max_contact_run: dict[str, int] = field(default_factory=dict)  # ee -> longest run of poses
+    # Poses learned on a change of level (STAIR_COUNTS); None: none. Shape: (P,)
+    stairs: np.ndarray | None = None
 
     def index(self, name: str) -> int:
         hits = np.flatnonzero(self.names == name)
@@ -79,6 +85,7 @@ class PoseVocabulary:
             ee_rel=self.ee_rel.astype(np.float32),
             mirror=self.mirror.astype(np.int32),
             ik_err=self.ik_err.astype(np.float32),
+            stairs=self.stair_mask(),
         )
         meta = {
             "robot": self.robot,
@@ -108,7 +115,14 @@ class PoseVocabulary:
             mirror=arrays["mirror"].astype(np.int64),
             ik_err=arrays["ik_err"].astype(np.float64),
             max_contact_run={k: int(v) for k, v in meta["max_contact_run"].items()},
+            stairs=arrays["stairs"].astype(bool) if "stairs" in arrays else None,
         )
+
+    def stair_mask(self) -> np.ndarray:
+        """Which poses were learned on a change of level. Shape: (P,) bool."""
+        if self.stairs is None:
+            return np.zeros(len(self.names), dtype=bool)
+        return np.asarray(self.stairs, dtype=bool)
 
 
 def vocabulary_path(robot_name: str) -> Path:
@@ -167,6 +181,61 @@ class VocabularyGeometry:
     ee_rel: np.ndarray  # Shape: (P, 4, 3)
     root_height: np.ndarray  # Shape: (P,)
     mirror: np.ndarray  # Shape: (P,)
+    stairs: np.ndarray | None = None  # learned on a change of level. Shape: (P,)
+
+
+def _name_key(n: str) -> tuple[int, int]:
+    s, _, k = n.partition("_")
+    return SUPPORT_POSES.index(s), int(k)
+
+
+def _mirror_indices(names: list[str]) -> list[int]:
+    """Index of each pose's mirror: a self-mirror support pairs ``k`` with its neighbour
+    (``LFRF_2``/``LFRF_3``, ``LFRFLHRH_1``/``LFRFLHRH_2``), the others the mirror support's
+    pose of the same index (``LFLH_3``/``RFRH_3``)."""
+    index = {n: i for i, n in enumerate(names)}
+    out = []
+    for n in names:
+        s, _, k = n.partition("_")
+        if is_self_mirror(s) and n != NEUTRAL_POSE:
+            first = 2 if s == "LFRF" else 1
+            k_m = int(k) + (1 if (int(k) - first) % 2 == 0 else -1)
+            out.append(index[f"{s}_{k_m}"])
+        else:
+            out.append(index[mirror_support(n)])
+    return out
+
+
+def merge_stair_poses(level: VocabularyGeometry, stairs: VocabularyGeometry) -> VocabularyGeometry:
+    """The level poses, then the stair poses numbered after them (``LF_10`` after ``LF_9``);
+    the stairs' own ``LFRF_1`` (the neutral stance) is dropped."""
+    names = [str(n) for n in level.names]
+    top: dict[str, int] = {}
+    for n in names:
+        s, _, k = n.partition("_")
+        top[s] = max(top.get(s, 0), int(k))
+    rows = {n: (level, i) for i, n in enumerate(names)}
+    for i, n in enumerate(stairs.names):
+        n = str(n)
+        if n == NEUTRAL_POSE:
+            continue
+        s, _, k = n.partition("_")
+        first = 2 if s == "LFRF" else 1
+        # Keeps a self-mirror support's pairs on the (k - first) even/odd rule.
+        shift = top.get(s, first - 1) - (first - 1)
+        if is_self_mirror(s) and shift % 2:
+            shift += 1
+        rows[f"{s}_{int(k) + shift}"] = (stairs, i)
+    order = sorted(rows, key=_name_key)
+    pick = lambda attr: np.stack([getattr(g, attr)[i] for g, i in (rows[n] for n in order)])  # noqa: E731
+    return VocabularyGeometry(
+        names=np.array(order),
+        support=pick("support"),
+        ee_rel=pick("ee_rel"),
+        root_height=pick("root_height"),
+        mirror=np.array(_mirror_indices(order)),
+        stairs=np.array([rows[n][0] is stairs for n in order]),
+    )
 
 
 def cluster_poses(
@@ -224,21 +293,8 @@ def cluster_poses(
                 entries[f"{support}_{first + 2 * c + 1}"] = (mirror_points(pts), height)
 
     # Vocabulary order: support poses in SUPPORT_POSES order, then by index.
-    def key(n: str) -> tuple[int, int]:
-        s, _, k = n.partition("_")
-        return SUPPORT_POSES.index(s), int(k)
-
-    names = sorted(entries, key=key)
-    index = {n: i for i, n in enumerate(names)}
-    mirror_idx = []
-    for n in names:
-        s, _, k = n.partition("_")
-        if is_self_mirror(s) and n != NEUTRAL_POSE:
-            first = 2 if s == "LFRF" else 1
-            k_m = int(k) + (1 if (int(k) - first) % 2 == 0 else -1)
-            mirror_idx.append(index[f"{s}_{k_m}"])
-        else:
-            mirror_idx.append(index[mirror_support(n)])
+    names = sorted(entries, key=_name_key)
+    mirror_idx = _mirror_indices(names)
     return VocabularyGeometry(
         names=np.array(names),
         support=np.stack([support_mask(n) for n in names]),
@@ -273,4 +329,5 @@ def place_on_robot(
         mirror=geom.mirror,
         ik_err=err,
         max_contact_run=dict(max_contact_run),
+        stairs=None if geom.stairs is None else np.asarray(geom.stairs, dtype=bool),
     )
