@@ -20,6 +20,7 @@ import torch
 from scipy.spatial.transform import Rotation
 
 import afford_jax  # noqa: F401  (compilation cache)
+from afford_jax import _quat
 from afford_jax.collision import _spheres
 from afford_jax.collision._spheres import (
     CHECKED_GROUPS,
@@ -28,7 +29,6 @@ from afford_jax.collision._spheres import (
     sphere_centers,
 )
 from afford_jax.robot import EE_NAMES, Robot
-from afford_jax.robot._transforms import matrix_to_quat_np
 
 TOL = 0.015
 
@@ -242,13 +242,13 @@ def test_sphere_centers_match_pytorch_kinematics(robot, pk_chain, armar):
     order = [robot.joint_names.index(n) for n in names]
     ref = pk_chain.forward_kinematics(torch.tensor(q[:, order]))
     root_ref = ref[robot.root_link].get_matrix().numpy()[0]
-    root = np.concatenate([root_ref[:3, 3], matrix_to_quat_np(root_ref[:3, :3])])
+    root = np.concatenate([root_ref[:3, 3], _quat.from_matrix(root_ref[:3, :3])])
     # A root pose that is not the URDF's own: the world moves every centre the same way.
     shift = np.eye(4)
     shift[:3, :3] = Rotation.from_euler("z", 0.7).as_matrix()
     shift[:3, 3] = [1.0, -2.0, 0.3]
     root_t = shift @ root_ref
-    root2 = np.concatenate([root_t[:3, 3], matrix_to_quat_np(root_t[:3, :3])])
+    root2 = np.concatenate([root_t[:3, 3], _quat.from_matrix(root_t[:3, :3])])
     center = np.asarray(armar.center, np.float64)
     want = np.empty((len(q), armar.n_spheres, 3))
     for s, link in enumerate(armar.link_names):

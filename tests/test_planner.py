@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from afford_jax import _quat
 from afford_jax.planner import (
     PlannerParams,
     ReferencePlanner,
@@ -93,22 +94,14 @@ def _pk_contact_points(model, q, root):
     fk = chain.forward_kinematics(
         torch.tensor([[th[n] for n in chain.get_joint_parameter_names()]], dtype=torch.float64)
     )
-    pos, quat = np.asarray(root[:3]), np.asarray(root[3:])
-    w, x, y, z = quat
-    r_world = np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    pos, world_r_root = np.asarray(root[:3]), _quat.to_matrix(np.asarray(root[3:], float))
     base_t_root = fk[robot.root_link].get_matrix()[0].numpy()
     out = {}
     for ee, link in robot.ee_link.items():
         base_t_link = fk[link].get_matrix()[0].numpy()
         root_t_link = np.linalg.inv(base_t_root) @ base_t_link
         p_root = root_t_link[:3, :3] @ robot.ee_offset[ee] + root_t_link[:3, 3]
-        out[ee] = r_world @ p_root + pos
+        out[ee] = world_r_root @ p_root + pos
     return out
 
 

@@ -8,6 +8,7 @@ import pytest
 import pytorch_kinematics as pk
 import torch
 
+from afford_jax import _quat
 from afford_jax.posemodel import (
     NEUTRAL_POSE,
     SUPPORT_POSES,
@@ -68,15 +69,7 @@ def test_contact_points_fk_consistent_with_pytorch_kinematics(vocab, robot):
         local = m[:, :3, :3] @ robot.ee_offset[ee] + m[:, :3, 3]
         for i in range(len(vocab.names)):
             root = robot.root_pose(np.array([0.0, 0.0, vocab.root_height[i]]), 0.0)
-            w, x, y, z = root[3:]
-            rot = np.array(
-                [
-                    [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                    [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                    [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-                ]
-            )
-            world = rot @ local[i] + root[:3]
+            world = _quat.to_matrix(root[3:]) @ local[i] + root[:3]
             np.testing.assert_allclose(
                 world, vocab.ee_rel[i, e], atol=1e-4
             )  # float32 kernels/files

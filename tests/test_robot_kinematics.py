@@ -21,9 +21,9 @@ def test_fk_matches_pytorch_kinematics(robot, pk_chain):
     order = [robot.joint_names.index(n) for n in names]
     ref = pk_chain.forward_kinematics(torch.tensor(q[:, order]))
     root_ref = ref[robot.root_link].get_matrix().numpy()[0]
-    from afford_jax.robot._transforms import matrix_to_quat_np
+    from afford_jax import _quat
 
-    root = np.concatenate([root_ref[:3, 3], matrix_to_quat_np(root_ref[:3, :3])])
+    root = np.concatenate([root_ref[:3, 3], _quat.from_matrix(root_ref[:3, :3])])
     ours = robot.fk(q, np.tile(root, (8, 1)))
     for i, link in enumerate(robot.link_names):
         want = ref[link].get_matrix().numpy()

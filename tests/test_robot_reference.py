@@ -10,6 +10,7 @@ import pytest
 import torch
 
 import afford_jax  # noqa: F401  (compilation cache)
+from afford_jax import _quat
 from afford_jax.robot import (
     EE_NAMES,
     Robot,
@@ -22,7 +23,6 @@ from afford_jax.robot import (
 )
 from afford_jax.robot._cli import fk_targets
 from afford_jax.robot._ik import _solve_ik
-from afford_jax.robot._transforms import matrix_to_quat_np
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +39,7 @@ def _urdf_root(robot, chain):
     """Root pose (7,) that puts our world frame on the URDF base (pytorch-kinematics' frame)."""
     t = chain.forward_kinematics(torch.zeros(1, robot.n_q, dtype=torch.float64))
     m = t[robot.root_link].get_matrix().numpy()[0]
-    return np.concatenate([m[:3, 3], matrix_to_quat_np(m[:3, :3])])
+    return np.concatenate([m[:3, 3], _quat.from_matrix(m[:3, :3])])
 
 
 def _pk_contacts(robot, chain, q):

@@ -8,9 +8,9 @@ import pytorch_kinematics as pk
 import torch
 
 import afford_jax  # noqa: F401  (compilation cache)
+from afford_jax import _quat
 from afford_jax.robot import EE_NAMES, Robot
 from afford_jax.robot._cli import fk_targets
-from afford_jax.robot._transforms import matrix_to_quat_np
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def test_talos_fk_matches_pytorch_kinematics(talos):
     q = np.random.default_rng(0).uniform(talos.lower, talos.upper, (8, talos.n_q))
     ref = chain.forward_kinematics(torch.tensor(q[:, [talos.joint_names.index(n) for n in names]]))
     m = ref[talos.root_link].get_matrix().numpy()[0]
-    root = np.concatenate([m[:3, 3], matrix_to_quat_np(m[:3, :3])])
+    root = np.concatenate([m[:3, 3], _quat.from_matrix(m[:3, :3])])
     ours = talos.fk(q, np.tile(root, (8, 1)))
     for i, link in enumerate(talos.link_names):
         # float32 kernels over ~1.5 m of chain: well under 1e-5 m.

@@ -47,6 +47,7 @@ import jax_dataclasses as jdc
 import numpy as np
 from jax import Array
 
+from afford_jax._jit import KernelJit, traced
 from afford_jax.affordance._geometry import next_pow2
 
 # Coordinates of padded slots: far from any query, finite so squared distances stay finite.
@@ -478,29 +479,21 @@ def _with_expectation(index: GridIndex, res: RadiusResult) -> RadiusResult:
     return RadiusResult(idx=res.idx, dist=res.dist, expectation=e, mask=res.mask, count=res.count)
 
 
-# XLA CPU's classic loop emitters run the query 4-5 % faster than the fusion emitters (1M
-# points, 100-10k queries), but a jit with compiler options cannot be traced inside another jit.
-CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-_radius_query_top = jax.jit(
-    radius_query, static_argnames=("max_candidates",), compiler_options=CPU_OPTIONS
-)
-_radius_query_nested = jax.jit(radius_query, static_argnames=("max_candidates",))
+# XLA CPU's classic loop emitters (afford_jax._jit; figures in docs/measurements.md).
+_radius_query_jit = KernelJit(radius_query, static_argnames=("max_candidates",))
 
 
 def radius_query_jit(
     index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
 ) -> RadiusResult:
-    """:func:`radius_query` jitted: with :data:`CPU_OPTIONS` called with concrete arrays, plain under a caller's jit.
+    """:func:`radius_query` jitted: with ``afford_jax._jit.CPU_OPTIONS`` called with concrete arrays, plain under a caller's jit.
 
     A concrete ``radius`` (a number or a concrete scalar array) is checked on the host,
     as :func:`radius_query` does.
     """
-    args = (index, queries, radius)
-    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args))
-    if traced:
-        return _radius_query_nested(index, queries, radius, max_candidates=max_candidates)
-    _check_radius(index, radius)
-    return _radius_query_top(index, queries, radius, max_candidates=max_candidates)
+    if not traced(index, queries, radius):
+        _check_radius(index, radius)
+    return _radius_query_jit(index, queries, radius, max_candidates=max_candidates)
 
 
 def radius_query_ckdtree(

@@ -92,8 +92,8 @@ def _nearest(pts: np.ndarray, q: np.ndarray, nb: list, m: int) -> np.ndarray:
 def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int = 16) -> list[dict]:
     from scipy.spatial import cKDTree
 
+    from afford_jax._jit import CPU_OPTIONS
     from afford_jax.affordance import build_index, radius_query
-    from afford_jax.affordance._grid import CPU_OPTIONS
 
     rng = np.random.default_rng(0)
     side = 20.0 * np.sqrt(n_points / 1_000_000)  # keep the density of the 1M-point case

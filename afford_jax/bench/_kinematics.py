@@ -116,11 +116,11 @@ def _urdf_root(robot, chain64):
     """Root pose (7,) that makes our world frame the URDF base frame (pk's frame)."""
     import torch
 
-    from afford_jax.robot._transforms import matrix_to_quat_np
+    from afford_jax import _quat
 
     m = chain64.forward_kinematics(torch.zeros(1, robot.n_q, dtype=torch.float64))
     t = m[robot.root_link].get_matrix().numpy()[0]
-    return np.concatenate([t[:3, 3], matrix_to_quat_np(t[:3, :3])])
+    return np.concatenate([t[:3, 3], _quat.from_matrix(t[:3, :3])])
 
 
 def _fk_records(robot, chain32, root7, batches) -> list[dict]:
@@ -214,8 +214,8 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     import pytorch_kinematics as pk
     import torch
 
+    from afford_jax._jit import CPU_OPTIONS
     from afford_jax.robot._ik import DAMPING, MAX_STEP, _solve_ik
-    from afford_jax.robot._jit import CPU_OPTIONS
 
     # Zero contact offsets: both solvers aim at the contact link's origin.
     arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))

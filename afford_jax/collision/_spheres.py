@@ -64,9 +64,9 @@ from scipy.ndimage import distance_transform_edt
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
 from afford_jax._identity_cache import derived
+from afford_jax._jit import KernelJit
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._fk import _block, _levels_fk, _pad_batch
-from afford_jax.robot._jit import KernelJit
 from afford_jax.robot._profile import EE_NAMES
 from afford_jax.robot._urdf import FIXED, parse_urdf, rpy_matrix
 

@@ -17,14 +17,16 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
+from afford_jax import _quat
 from afford_jax._lanes import bucket
 from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, ranked_query
 from afford_jax.collision import DistanceField, PairBlocks, RobotSpheres, body_clearance
 from afford_jax.ngram import NgramTables, score_next
-from afford_jax.robot import LimbChains, RobotArrays, solve_limb_chains
+from afford_jax.robot import EE_NAMES, LimbChains, RobotArrays, solve_limb_chains
 from afford_jax.terrain import TerrainMap, terrain_height
 
+_N_EE = len(EE_NAMES)  # end effectors per pose: lane 4 * pose + ee
 _HANDS = 2  # end effectors 0, 1 are hands (LH, RH); 2, 3 feet (LF, RF)
 
 
@@ -178,22 +180,11 @@ def unpack(ints: np.ndarray, floats: np.ndarray, k: int) -> Expansion:
             nearest=ints[:, 6],
             worst=ints[:, 7],
             q=q,
-            contact=contact.reshape(-1, 4, 3),
+            contact=contact.reshape(-1, _N_EE, 3),
             belief=belief,
             root=root,
         ),
     )
-
-
-def _quat_conj(quat: jax.Array) -> jax.Array:
-    return quat * jnp.array([1.0, -1.0, -1.0, -1.0], quat.dtype)
-
-
-def _quat_rotate_rows(quat: jax.Array, v: jax.Array) -> jax.Array:
-    """Rotate vectors ``v (..., 3)`` by the unit quaternion ``quat (4,)`` (w, x, y, z)."""
-    w, xyz = quat[0], quat[1:]
-    t = 2.0 * jnp.cross(jnp.broadcast_to(xyz, v.shape), v)
-    return v + w * t + jnp.cross(jnp.broadcast_to(xyz, v.shape), t)
 
 
 # Most contacts reach their support in a step or two; the few that take longer go on in
@@ -249,16 +240,16 @@ def _ranked_candidates(
 def _candidates(data: KernelData, ee_pos: jax.Array, ask: jax.Array, radius, m: int):
     """Ranked candidates of every (pose, end effector) lane that asks: (B*4, m, 3), (B*4, m), (B*4, m)."""
     b = ee_pos.shape[0]
-    hp, he, hm = _ranked_candidates(
+    hand_pos, hand_e, hand_ok = _ranked_candidates(
         data.hand_index, ee_pos[:, :_HANDS].reshape(-1, 3), ask[:, :_HANDS].reshape(-1), radius, m
     )
-    fp, fe, fm = _ranked_candidates(
+    foot_pos, foot_e, foot_ok = _ranked_candidates(
         data.foot_index, ee_pos[:, _HANDS:].reshape(-1, 3), ask[:, _HANDS:].reshape(-1), radius, m
     )
-    join = lambda h, f, *t: jnp.concatenate(  # noqa: E731
-        [h.reshape(b, 2, m, *t), f.reshape(b, 2, m, *t)], axis=1
-    ).reshape(b * 4, m, *t)
-    return join(hp, fp, 3), join(he, fe), join(hm, fm)
+    join = lambda hand, foot, *t: jnp.concatenate(  # noqa: E731
+        [hand.reshape(b, _HANDS, m, *t), foot.reshape(b, _N_EE - _HANDS, m, *t)], axis=1
+    ).reshape(b * _N_EE, m, *t)
+    return join(hand_pos, foot_pos, 3), join(hand_e, foot_e), join(hand_ok, foot_ok)
 
 
 def place_on_terrain(terrain: TerrainMap, base: jax.Array, foot_offset: jax.Array, foot_support):
@@ -310,17 +301,19 @@ def validate_poses(
     base = data.start[None, :] + distance[:, None] * data.direction[None, :]
     # The pose's contact points relative to its root: the root is a translation of the pose's
     # own frame (one orientation per task), so FK of the placed pose is this offset moved.
-    offset = _quat_rotate_rows(data.root_quat, data.contact_local[pose])  # (B, 4, 3)
+    offset = _quat.rotate(data.root_quat, data.contact_local[pose])  # (B, 4, 3)
     h_ref, h_feet, ground_ok = place_on_terrain(
         data.terrain, base, offset[:, _HANDS:], data.support[pose][:, _HANDS:]
     )
-    support = data.support[pose] & (active & ground_ok)[:, None]  # (B, 4)
+    support = data.support[pose] & (active & ground_ok)[:, None]  # (B, _N_EE)
     root_pos = jnp.concatenate([base[:, :2], (h_ref + data.root_height[pose])[:, None]], axis=1)
     root = jnp.concatenate([root_pos, jnp.broadcast_to(data.root_quat, (b, 4))], axis=1)
     ee_pos = root_pos[:, None, :] + offset
     # A supporting foot looks for support on the ground under it (a tread below the one the
     # root stands over); the leg's IK takes up the difference.
-    query = ee_pos.at[:, _HANDS:, 2].add(jnp.where(jnp.isfinite(h_feet), h_feet - h_ref[:, None], 0.0))
+    query = ee_pos.at[:, _HANDS:, 2].add(
+        jnp.where(jnp.isfinite(h_feet), h_feet - h_ref[:, None], 0.0)
+    )
     radius = jnp.asarray(max_cand_dist, jnp.float32)
     m = n_candidates
     # The best-ranked candidate of every contact first (a reduction); the full ranking only for
@@ -329,13 +322,13 @@ def validate_poses(
     # IK of the sorted loop (Algorithm 3, lines 21-28) in two passes over compacted lanes:
     # every contact tries its best-ranked candidate; contacts whose best failed try the
     # others. The answer is the best-ranked candidate whose IK converges, as in the loop.
-    row = (4 * pose[:, None] + jnp.arange(4, dtype=pose.dtype)[None]).reshape(-1)  # (B*4,)
+    row = (_N_EE * pose[:, None] + jnp.arange(_N_EE, dtype=pose.dtype)[None]).reshape(-1)
     need = support.reshape(-1) & best_ok[:, 0]
     n_l = data.chains.q.shape[1]
 
     def ik(lane, target, valid):
         chains = data.chains.rows(row[lane])
-        goal = _quat_rotate_rows(_quat_conj(data.root_quat), target - root_pos[lane // 4])
+        goal = _quat.rotate(_quat.conjugate(data.root_quat), target - root_pos[lane // _N_EE])
         # Padding lanes of a compacted pass aim nowhere (a masked goal), so they take no steps.
         goal = jnp.where(valid[:, None], goal, jnp.nan)
         qc, _, conv = solve_limb_chains(
@@ -352,13 +345,13 @@ def validate_poses(
     chain_q0 = data.chains.q[row]  # (B*4, L)
     conv0, qc_0 = _map_compact(
         need,
-        _capacity(b * 4, _IK_MIN),
+        _capacity(b * _N_EE, _IK_MIN),
         lambda ln, ok: ik(ln, best_pos[ln, 0], ok),
-        (jnp.zeros(b * 4, bool), chain_q0),
+        (jnp.zeros(b * _N_EE, bool), chain_q0),
     )
     retry = need & ~conv0
     if m > 1:
-        cand_pos, cand_e, cand_ok = _candidates(data, query, retry.reshape(b, 4), radius, m)
+        cand_pos, cand_e, cand_ok = _candidates(data, query, retry.reshape(b, _N_EE), radius, m)
         # Rank 0 of the full ranking is the candidate already tried.
         cand_pos = cand_pos.at[:, 0].set(best_pos[:, 0])
         cand_e = cand_e.at[:, 0].set(best_e[:, 0])
@@ -368,17 +361,19 @@ def validate_poses(
     convr, qc_r = (
         _map_compact(
             rest,
-            _capacity(b * 4, _IK_MIN),
+            _capacity(b * _N_EE, _IK_MIN),
             lambda ln, ok: ik(ln // (m - 1), cand_pos[ln // (m - 1), 1 + ln % (m - 1)], ok),
             (jnp.zeros(rest.shape[0], bool), jnp.repeat(chain_q0, m - 1, axis=0)),
         )
         if m > 1
-        else (jnp.zeros((b * 4, 0), bool), jnp.zeros((b * 4, 0, n_l), q0.dtype))
+        else (jnp.zeros((b * _N_EE, 0), bool), jnp.zeros((b * _N_EE, 0, n_l), q0.dtype))
     )
-    hit = jnp.concatenate([conv0[:, None], convr.reshape(b * 4, m - 1)], axis=1)  # (B*4, M) by rank
+    hit = jnp.concatenate(
+        [conv0[:, None], convr.reshape(b * _N_EE, m - 1)], axis=1
+    )  # (B*4, M) by rank
     first = jnp.argmax(hit, axis=1)  # the best-ranked converged candidate (0 when none)
     found = jnp.any(hit, axis=1)
-    qc_ranked = jnp.concatenate([qc_0[:, None], qc_r.reshape(b * 4, m - 1, n_l)], axis=1)
+    qc_ranked = jnp.concatenate([qc_0[:, None], qc_r.reshape(b * _N_EE, m - 1, n_l)], axis=1)
     qc_sel = jnp.take_along_axis(qc_ranked, first[:, None, None], axis=1)[:, 0]
     c_sel = jnp.where(
         found[:, None], jnp.take_along_axis(cand_pos, first[:, None, None], axis=1)[:, 0], jnp.nan
@@ -387,9 +382,9 @@ def validate_poses(
     # Chains of different end effectors are disjoint: write each found chain into its pose's
     # joints (padded chain slots index n_q, a dropped column).
     slot = jnp.where(found[:, None], data.chains.slot[row], q0.shape[1])
-    pose_of = jnp.repeat(jnp.arange(b), 4)[:, None]
+    pose_of = jnp.repeat(jnp.arange(b), _N_EE)[:, None]
     q_ref = q0.at[pose_of, slot].set(qc_sel, mode="drop")
-    found = found.reshape(b, 4)
+    found = found.reshape(b, _N_EE)
     reached = active & ground_ok & jnp.all(~support | found, axis=1)
     init = (
         jnp.ones(b, bool),
@@ -398,7 +393,7 @@ def validate_poses(
         jnp.full(b, -1, jnp.int32),
     )
     if collide:
-        contact_pts = c_sel.reshape(b, 4, 3)
+        contact_pts = c_sel.reshape(b, _N_EE, 3)
 
         # Only the poses that passed support and IK: a compacted pass of FK and field lookups.
         def clear_with(qs):
@@ -420,18 +415,18 @@ def validate_poses(
         tuck_goal = ee_pos[:, :_HANDS] - TUCK * side[..., None] * left
         retry_pose = reached & ~free
         hand_lanes = retry_pose[:, None] & ~support[:, :_HANDS]  # (B, 2)
-        lanes4 = jnp.zeros((b, 4), bool).at[:, :_HANDS].set(hand_lanes).reshape(-1)
-        goal4 = jnp.zeros((b, 4, 3), ee_pos.dtype).at[:, :_HANDS].set(tuck_goal).reshape(-1, 3)
+        lanes4 = jnp.zeros((b, _N_EE), bool).at[:, :_HANDS].set(hand_lanes).reshape(-1)
+        goal4 = jnp.zeros((b, _N_EE, 3), ee_pos.dtype).at[:, :_HANDS].set(tuck_goal).reshape(-1, 3)
         conv_t, qc_t = _map_compact(
             lanes4,
-            _capacity(b * 4, _IK_MIN),
+            _capacity(b * _N_EE, _IK_MIN),
             lambda ln, ok: ik(ln, goal4[ln], ok),
-            (jnp.zeros(b * 4, bool), chain_q0),
+            (jnp.zeros(b * _N_EE, bool), chain_q0),
         )
         moved = lanes4 & conv_t
         slot_t = jnp.where(moved[:, None], data.chains.slot[row], q0.shape[1])
         q_tuck = q_ref.at[pose_of, slot_t].set(qc_t, mode="drop")
-        redo = retry_pose & jnp.any(moved.reshape(b, 4), axis=1)
+        redo = retry_pose & jnp.any(moved.reshape(b, _N_EE), axis=1)
         free2, clear2, near2, worst2 = _map_compact(redo, capacity, clear_with(q_tuck), init)
         take = redo & free2
         q_ref = jnp.where(take[:, None], q_tuck, q_ref)
@@ -448,8 +443,8 @@ def validate_poses(
         nearest=nearest,
         worst=worst,
         q=q_ref,
-        contact=c_sel.reshape(b, 4, 3),
-        belief=e_sel.reshape(b, 4),
+        contact=c_sel.reshape(b, _N_EE, 3),
+        belief=e_sel.reshape(b, _N_EE),
         root=root,
     )
 

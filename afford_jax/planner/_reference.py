@@ -26,6 +26,7 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
+from afford_jax import _quat
 from afford_jax.collision import field_distances, reference_clearance
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import TUCK
@@ -41,13 +42,6 @@ class _Cloud:
 
     def __init__(self, points, expectation):
         self.points, self.expectation = points, expectation
-
-
-def _rotate_f32(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The kernel's ``_quat_rotate_rows`` in float32 numpy."""
-    w, xyz = quat[0], quat[1:]
-    t = np.float32(2.0) * np.cross(np.broadcast_to(xyz, v.shape), v)
-    return (v + w * t + np.cross(np.broadcast_to(xyz, v.shape), t)).astype(np.float32)
 
 
 class _Path:
@@ -87,8 +81,12 @@ class ReferencePlanner:
         self.clouds["foot"] = _Cloud(footing.points, footing.expectation)
         self.trees["foot"] = cKDTree(footing.points)
         arrays = _model_arrays(self.model, self.params.successors)
-        root7 = self.model.robot.root_pose(np.zeros(3), task.heading)
-        self._offset = _rotate_f32(np.asarray(root7[3:], np.float32), np.asarray(arrays["contact_local"]))
+        # The kernel's rotation of the contact points, in float32 numpy.
+        world_q_root = np.asarray(
+            self.model.robot.root_pose(np.zeros(3), task.heading)[3:], np.float32
+        )
+        contact_root = np.asarray(arrays["contact_local"], np.float32)
+        self._offset = _quat.rotate(world_q_root, contact_root).astype(np.float32)
 
     # -- Algorithm 3 -------------------------------------------------------------------------
     def validate_pose(self, pose: int, distance: float, task: Task):
@@ -157,7 +155,7 @@ class ReferencePlanner:
         if self.collide:
             self.collision_checks += 1
             in_contact = np.asarray(vocab.support[pose], bool)
-            contact = np.zeros((4, 3))
+            contact = np.zeros((len(EE_NAMES), 3))
             for e, ee in enumerate(EE_NAMES):
                 if ee in contacts:
                     contact[e] = contacts[ee]

@@ -23,6 +23,7 @@ import jax_dataclasses as jdc
 import numpy as np
 
 from afford_jax._identity_cache import derived
+from afford_jax._jit import CPU_OPTIONS, KernelJit
 from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
@@ -30,7 +31,6 @@ from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.robot import EE_NAMES, limb_chains
-from afford_jax.robot._jit import CPU_OPTIONS, KernelJit
 
 _SCORE_DECIMALS = 5
 
@@ -111,7 +111,7 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
         "pairs": pair_blocks(_pose_spheres(model)),
         "robot": model.robot.arrays,
         "chains": chains,
-        "contact_local": contact.reshape(p, 4, 3),
+        "contact_local": contact.reshape(p, len(EE_NAMES), 3),
         "q": _f32(vocab.q),
         "support": jnp.asarray(np.asarray(vocab.support, dtype=bool)),
         "root_height": _f32(vocab.root_height),
@@ -161,7 +161,7 @@ def kernel_data(
     env: Environment, model: PoseModel, task: Task, params: PlannerParams
 ) -> KernelData:
     """Arrays of the scene, the pose model and the task for the kernels."""
-    root7 = model.robot.root_pose(np.zeros(3), task.heading)
+    world_q_root = model.robot.root_pose(np.zeros(3), task.heading)[3:]
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
@@ -171,7 +171,7 @@ def kernel_data(
         foot_index=task_footing(env, model, task.heading, params.collision_margin).index,
         start=_f32(task.start),
         direction=_f32(task.direction),
-        root_quat=_f32(root7[3:]),
+        root_quat=_f32(world_q_root),
     )
 
 
@@ -196,8 +196,8 @@ _limb_chains_jit = KernelJit(_limb_chains_impl)
 def _pose_chains(arrays, q_poses: np.ndarray):
     """IK tables and contact points of every (configuration pose, end effector): row ``4 * pose + ee``."""
     p = q_poses.shape[0]
-    q = np.repeat(np.asarray(q_poses, np.float32), 4, axis=0)
-    ee = np.tile(np.arange(4, dtype=np.int32), p)
+    q = np.repeat(np.asarray(q_poses, np.float32), len(EE_NAMES), axis=0)
+    ee = np.tile(np.arange(len(EE_NAMES), dtype=np.int32), p)
     return _limb_chains_jit(arrays, q, ee)
 
 

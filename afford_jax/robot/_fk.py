@@ -31,9 +31,10 @@ from __future__ import annotations
 import jax.numpy as jnp
 import numpy as np
 
+from afford_jax import _quat
+from afford_jax._jit import KernelJit
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._jit import KernelJit
-from afford_jax.robot._transforms import quat_to_matrix, sincos
+from afford_jax.robot._transforms import sincos
 
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
 
@@ -101,7 +102,7 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
     terms = _joint_terms(arrays, dt)  # (4, n_links, 3, 4)
     qb = padded_q(q.T).reshape(-1, bo, bi)  # (n_q + 1, bo, bi)
     rb = root.T.reshape(7, bo, bi)
-    rr = quat_to_matrix(rb[3:7])  # (3, 3, bo, bi)
+    rr = _quat.to_matrix_bl(rb[3:7])  # (3, 3, bo, bi)
     cb = jnp.asarray(arrays.root_from_base, dt)
     # world <- base = [rr | rt] ∘ root_from_base, as a 3x4 (3, 4, bo, bi); unrolled sums
     # (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).

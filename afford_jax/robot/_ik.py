@@ -27,10 +27,10 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
+from afford_jax._jit import KernelJit
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
-from afford_jax.robot._jit import KernelJit
 from afford_jax.robot._transforms import cross, mm, mtv, mv, pose_to_rt, safe_norm
 
 

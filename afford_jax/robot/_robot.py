@@ -7,11 +7,11 @@ from pathlib import Path
 
 import numpy as np
 
+from afford_jax import _quat
 from afford_jax.robot._arrays import RobotArrays, build_arrays
 from afford_jax.robot._fk import contact_points, fk_links
 from afford_jax.robot._ik import DAMPING, MAX_STEP, IKResult, solve_ik
 from afford_jax.robot._profile import EE_NAMES, RobotProfile, load_profile
-from afford_jax.robot._transforms import matrix_to_quat_np
 from afford_jax.robot._urdf import parse_urdf
 
 
@@ -103,7 +103,7 @@ class Robot:
             ]
         )
         world_r_root = yaw @ self._body_rot  # world <- body <- root
-        return np.concatenate([position, matrix_to_quat_np(world_r_root)])
+        return np.concatenate([position, _quat.from_matrix(world_r_root)])
 
     # ----- host wrappers -----
     def _check_batch(self, q, root, what: str):

@@ -13,6 +13,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from afford_jax import _quat
+
 
 def mm(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
     """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
@@ -112,26 +114,9 @@ def joint_motion(jtype: jnp.ndarray, axis: jnp.ndarray, value: jnp.ndarray):
     return rotation_about(axis, angle), axis * shift[None]
 
 
-def quat_to_matrix(quat: jnp.ndarray) -> jnp.ndarray:
-    """Rotation of quaternions ``(4, *batch)`` = (w, x, y, z), normalised first. Shape: (3, 3, *batch)."""
-    n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
-    ok = n2 > 0
-    # Double where: a zero quaternion reads as identity and keeps gradients finite.
-    inv = jnp.where(ok, 1.0 / jnp.sqrt(jnp.where(ok, n2, 1.0)), 0.0)
-    w = jnp.where(ok, quat[0] * inv, 1.0)
-    x, y, z = quat[1] * inv, quat[2] * inv, quat[3] * inv
-    return jnp.stack(
-        [
-            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
-            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
-            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
-        ]
-    )
-
-
 def pose_to_rt(pose_bl: jnp.ndarray):
     """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
-    return quat_to_matrix(pose_bl[3:7]), pose_bl[:3]
+    return _quat.to_matrix_bl(pose_bl[3:7]), pose_bl[:3]
 
 
 def safe_norm(v: jnp.ndarray) -> jnp.ndarray:
@@ -139,24 +124,3 @@ def safe_norm(v: jnp.ndarray) -> jnp.ndarray:
     n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     pos = n2 > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, n2, 1.0)), 0.0)
-
-
-def matrix_to_quat_np(r: np.ndarray) -> np.ndarray:
-    """Host: unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
-    m = np.asarray(r, dtype=float)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, 0.0]
-        q[0] = (m[k, j] - m[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (m[j, i] + m[i, j]) / s
-        q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    q = q / np.linalg.norm(q)
-    return q if q[0] >= 0 else -q

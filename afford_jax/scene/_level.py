@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from afford_jax import _quat
 from afford_jax.scene._primitive import Primitive
 
 _Z = np.array([0.0, 0.0, 1.0])
@@ -133,21 +134,6 @@ def estimate_up(
     )
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of (w, x, y, z) quaternions, broadcasting. Shape: (..., 4)."""
-    aw, ax, ay, az = np.moveaxis(a, -1, 0)
-    bw, bx, by, bz = np.moveaxis(b, -1, 0)
-    return np.stack(
-        [
-            aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-        ],
-        axis=-1,
-    )
-
-
 def _points(p, name: str) -> np.ndarray:
     a = np.asarray(p, dtype=np.float64)
     if a.ndim < 1 or a.shape[-1] != 3:
@@ -197,9 +183,9 @@ class Levelling:
         x = np.asarray(x, dtype=np.float64)
         if x.ndim < 1 or x.shape[-1] != 7:
             raise ValueError(f"root poses must have shape (..., 7), got {x.shape}")
-        q = self.quat if forward else self.quat * np.array([1.0, -1.0, -1.0, -1.0])
+        q = self.quat if forward else _quat.conjugate(self.quat)
         pos = self.level_points(x[..., :3]) if forward else self.unlevel_points(x[..., :3])
-        rot = _quat_mul(np.broadcast_to(q, x[..., 3:].shape), x[..., 3:])
+        rot = _quat.multiply(np.broadcast_to(q, x[..., 3:].shape), x[..., 3:])
         return np.concatenate([pos, rot], axis=-1)
 
     def level_pose7(self, x) -> np.ndarray:
