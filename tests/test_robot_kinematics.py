@@ -291,7 +291,7 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     chains = chains_from_segments(
         g_r_bl, g_t_bl, axis_bl, jtype_bl, zeros, zeros, zeros, jnp.zeros((L, b), jnp.int32)
     )
-    p, jac = _chain_point(chains.tables()[0], f(qc))
+    p, jac = _chain_point(chains.tables().chain, f(qc))
     p_ref, jac_ref = chain_forward(g_r_bl, g_t_bl, axis_bl, jtype_bl, f(qc.T))
     np.testing.assert_allclose(np.asarray(p), np.asarray(p_ref).T, atol=2e-5)
     np.testing.assert_allclose(

@@ -46,6 +46,59 @@ class IKResult:
     """Whether err <= tol. Shape: (B,)."""
 
 
+@jdc.pytree_dataclass
+class _Options:
+    """The solver's traced options (one value each, a sweep over them does not recompile)."""
+
+    tol: jax.Array
+    """Convergence: contact point within this distance of the goal, m."""
+    lam2: jax.Array
+    """Damping squared, λ², m²."""
+    max_step: jax.Array
+    """Largest joint change of one step, rad (or m for prismatic joints)."""
+    pace: jax.Array
+    """Give-up rule's factor (0: off); :func:`solve_limb_chains`."""
+    active_set: jax.Array
+    """Whether joints at a limit that the gradient pushes out leave the step (bool)."""
+
+
+@jdc.pytree_dataclass
+class _Chain:
+    """Chain terms of :func:`_chain_point`, joint-major (lanes on axis 1)."""
+
+    h_r: jax.Array
+    """Constant rotations between joints, in joint frames (z the joint axis). Shape: (L+1, B, 3, 3)."""
+    h_t: jax.Array
+    """Constant translations between joints in those frames. Shape: (L+1, B, 3)."""
+    jtype: jax.Array
+    """Joint types (1 revolute, 2 prismatic, 0 padding). Shape: (L, B)."""
+
+
+@jdc.pytree_dataclass
+class _Tables:
+    """What the iterations read of each lane's problem: its chain and its joint limits."""
+
+    chain: _Chain
+    lower: jax.Array
+    """Lower limits of the limb joints. Shape: (B, L)."""
+    upper: jax.Array
+    """Upper limits of the limb joints. Shape: (B, L)."""
+
+    def take(self, lanes: jax.Array) -> _Tables:
+        """The tables of lanes ``lanes (C,)``."""
+        chain = jax.tree.map(lambda a: a[:, lanes], self.chain)
+        return _Tables(chain=chain, lower=self.lower[lanes], upper=self.upper[lanes])
+
+    def select(self, mask: jax.Array, other: _Tables) -> _Tables:
+        """Lane-wise ``where(mask (B,), self, other)``."""
+        chain = jax.tree.map(lambda a, o: _select(mask, a, o, axis=1), self.chain, other.chain)
+        return _Tables(
+            chain=chain,
+            lower=_select(mask, self.lower, other.lower),
+            upper=_select(mask, self.upper, other.upper),
+        )
+
+
 def _solve3(a: jnp.ndarray, e: jnp.ndarray) -> jnp.ndarray:
     """Solve ``a x = e`` for symmetric positive-definite ``a (3, 3, B)`` by the adjugate; ``x (3, B)``."""
     a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
@@ -111,12 +164,10 @@ def _expand(g_r, g_t, axis):
     return mm(mm(left, g_r), right), mv(left, g_t)
 
 
-def _chain_point(chain, qc):
+def _chain_point(chain: _Chain, qc):
     """Contact point (B, 3) and Jacobian (B, L, 3) of chains at limb joints ``qc (B, L)``.
 
-    ``chain = (h_r, h_t, jtype)`` of :meth:`LimbChains.tables`: the segments of
-    :func:`_expand`, joint-major (``h_r (L+1, B, 3, 3)``, ``h_t (L+1, B, 3)``,
-    ``jtype (L, B)``). The
+    ``chain`` (:meth:`LimbChains.tables`): the segments of :func:`_expand`, joint-major. The
     iteration runs batch-first with ``einsum`` contractions: on XLA CPU this is
     about ten times faster than the batch-last element-wise form used for the
     one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
@@ -124,7 +175,7 @@ def _chain_point(chain, qc):
     joint's product into the next. Joint-major tables make each joint read one
     contiguous block (at batch 16384 the tables no longer fit in cache).
     """
-    h_r, h_t, jtype = chain
+    h_r, h_t, jtype = chain.h_r, chain.h_t, chain.jtype
     n = qc.shape[1]
     r, t = h_r[0], h_t[0]
     origins, axes = [], []
@@ -153,12 +204,6 @@ def _chain_point(chain, qc):
         jnp.where((jt == 2)[..., None], z, 0.0),
     )
     return t, jac
-
-
-def _take(tables, lanes):
-    """Rows ``lanes`` of iteration tables (chain terms joint-major: lanes on axis 1)."""
-    chain, lo, hi = tables
-    return tuple(a[:, lanes] for a in chain), lo[lanes], hi[lanes]
 
 
 # A lane whose error changes by less than this in an iteration (and is not within tol) has stalled:
@@ -191,7 +236,9 @@ def _restart_fractions(r: int, n: int) -> np.ndarray:
     return np.random.default_rng(7919 + r).uniform(0.1, 0.9, n).astype(np.float32)
 
 
-def _step(tables, goal, opts, budget: int, qc, done, prev, i, early_exit: bool = True):
+def _step(
+    tables: _Tables, goal, opts: _Options, budget: int, qc, done, prev, i, early_exit: bool = True
+):
     """One damped least-squares iteration of lanes ``(B, L)`` that have taken ``i`` steps.
 
     Done lanes stay put. A lane is done once within ``tol``, once it has stalled
@@ -201,24 +248,24 @@ def _step(tables, goal, opts, budget: int, qc, done, prev, i, early_exit: bool =
     ``(B,)``. Returns ``(qc, done, prev, err)`` with ``err`` the error
     of the incoming ``qc``.
     """
-    chain, lo, hi = tables
-    tol, lam2, max_step, pace, active_set = opts
+    lo, hi = tables.lower, tables.upper
+    tol, pace = opts.tol, opts.pace
     eye = jnp.eye(3, dtype=qc.dtype)
-    moving = chain[2].T != 0  # (B, L): real joints, not padding
-    p, jac = _chain_point(chain, qc)
+    moving = tables.chain.jtype.T != 0  # (B, L): real joints, not padding
+    p, jac = _chain_point(tables.chain, qc)
     e = goal - p
     err = safe_norm(e.T)
     left = jnp.asarray(budget - i, qc.dtype)
     # Joints at a limit that the gradient Jᵀ e pushes further out leave the step (active set):
     # clamping would cancel their share of the step and the rest would not make up for it.
     grad = jnp.einsum("bli,bi->bl", jac, e)
-    blocked = active_set & (((qc <= lo) & (grad < 0)) | ((qc >= hi) & (grad > 0)))
+    blocked = opts.active_set & (((qc <= lo) & (grad < 0)) | ((qc >= hi) & (grad > 0)))
     jac = jnp.where(blocked[..., None], 0.0, jac)
-    a = jnp.einsum("bli,blj->bij", jac, jac) + lam2 * eye  # J Jᵀ + λ² I
+    a = jnp.einsum("bli,blj->bij", jac, jac) + opts.lam2 * eye  # J Jᵀ + λ² I
     x = _solve3(jnp.transpose(a, (1, 2, 0)), e.T).T
     dq = jnp.einsum("bli,bi->bl", jac, x)  # Jᵀ (J Jᵀ + λ² I)⁻¹ e
     big = jnp.max(jnp.abs(dq), axis=1, keepdims=True)
-    scale = jnp.minimum(1.0, max_step / jnp.maximum(big, 1e-12))
+    scale = jnp.minimum(1.0, opts.max_step / jnp.maximum(big, 1e-12))
     qt = qc + dq * scale
     qn = jnp.clip(qt, lo, hi)
     # A limb joint at a limit, or one this step pushes past it: a lane bouncing on a limit
@@ -233,7 +280,7 @@ def _step(tables, goal, opts, budget: int, qc, done, prev, i, early_exit: bool =
     return jnp.where(done[:, None], qc, qn), done, jnp.where(done, prev, err), err
 
 
-def _iterate(tables, goal, qc, done, opts, n_iters: int, early_exit: bool):
+def _iterate(tables: _Tables, goal, qc, done, opts: _Options, n_iters: int, early_exit: bool):
     """``n_iters`` iterations of lanes ``(B, L)`` from ``qc``; returns the final joints.
 
     With ``early_exit`` the loop ends once every lane is done; without it every
@@ -251,7 +298,7 @@ def _iterate(tables, goal, qc, done, opts, n_iters: int, early_exit: bool):
     return _run_steps(tables, goal, opts, n_iters, (jnp.int32(0), qc, done, prev), n_iters)[1]
 
 
-def _run_steps(tables, goal, opts, budget: int, state, i_end: int):
+def _run_steps(tables: _Tables, goal, opts: _Options, budget: int, state, i_end: int):
     """Early-exit steps of ``state = (i, qc, done, prev)`` until step ``i_end`` or every lane is done."""
 
     def cond(st):
@@ -265,7 +312,9 @@ def _run_steps(tables, goal, opts, budget: int, state, i_end: int):
     return jax.lax.while_loop(cond, body, state)
 
 
-def _iterate_staged(tables, goal, qc, done, opts, n_iters: int, first: int, capacity: int):
+def _iterate_staged(
+    tables: _Tables, goal, qc, done, opts: _Options, n_iters: int, first: int, capacity: int
+):
     """:func:`_iterate` with early exit, for batches in which most lanes finish in a few steps.
 
     Every lane takes up to ``first`` steps together; the lanes still iterating then go on in
@@ -281,13 +330,13 @@ def _iterate_staged(tables, goal, qc, done, opts, n_iters: int, first: int, capa
 
     def rest(lanes, valid):
         state = (jnp.int32(first), qc[lanes], done[lanes] | ~valid, prev[lanes])
-        return _run_steps(_take(tables, lanes), goal[lanes], opts, n_iters, state, n_iters)[1]
+        return _run_steps(tables.take(lanes), goal[lanes], opts, n_iters, state, n_iters)[1]
 
     return map_compact(~done, capacity, rest, qc)
 
 
-def _residual(tables, goal, qc):
-    p, _ = _chain_point(tables[0], qc)
+def _residual(tables: _Tables, goal, qc):
+    p, _ = _chain_point(tables.chain, qc)
     return safe_norm((goal - p).T)
 
 
@@ -298,7 +347,47 @@ def _select(mask, new, old, axis: int = 0):
     return jnp.where(mask.reshape(shape), new, old)
 
 
-def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int):
+@jdc.pytree_dataclass
+class _Slots:
+    """The queue's slots (:func:`_solve_queue`): the problem each holds and its attempt so far.
+
+    Every field has the slot on its first axis except ``tables`` (see :class:`_Tables`).
+    """
+
+    tables: _Tables
+    """The problem's chain and limits."""
+    goal: jax.Array
+    """The problem's contact-point goal, root-link frame. Shape: (C, 3)."""
+    lane: jax.Array
+    """The lane (problem) the slot holds; B when none. Shape: (C,)."""
+    active: jax.Array
+    """Whether the slot holds a problem. Shape: (C,)."""
+    qc: jax.Array
+    """Limb joints of the current attempt. Shape: (C, L)."""
+    done: jax.Array
+    """Whether the current attempt has ended. Shape: (C,)."""
+    prev_err: jax.Array
+    """Error before the attempt's last step (inf at its start). Shape: (C,)."""
+    end_err: jax.Array
+    """Error at which the attempt ended (inf while it runs). Shape: (C,)."""
+    steps: jax.Array
+    """Steps the attempt has taken. Shape: (C,)."""
+    attempt: jax.Array
+    """Restarts taken (0: the attempt from ``qc0``). Shape: (C,)."""
+    best_q: jax.Array
+    """Limb joints of the best attempt so far. Shape: (C, L)."""
+    best_err: jax.Array
+    """Error of the best attempt so far. Shape: (C,)."""
+
+    def take(self, rows: jax.Array) -> _Slots:
+        """Slots ``rows (C',)`` of this queue, as a queue of C' slots."""
+        rest = jax.tree.map(lambda a: a[rows], jdc.replace(self, tables=None))
+        return jdc.replace(rest, tables=self.tables.take(rows))
+
+
+def _solve_queue(
+    tables: _Tables, goal, qc0, pending, opts: _Options, max_iters: int, restarts: int
+):
     """The attempts of every ``pending`` lane of ``(B, L)`` as a queue of slots: (joints, error).
 
     A slot holds one problem: its tables, joints, steps taken, attempt and best
@@ -311,92 +400,89 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
     """
     b, n_l = qc0.shape
     dt = qc0.dtype
-    tol = opts[0]
+    tol = opts.tol
     inf = jnp.asarray(jnp.inf, dt)
     order = jnp.nonzero(pending, size=b, fill_value=0)[0]  # the queue: pending lanes, in order
     n_pend = jnp.sum(pending.astype(jnp.int32))
     fracs = jnp.asarray(np.stack([_restart_fractions(r, n_l) for r in range(max(restarts, 1))]))
 
-    def empty(c):
+    def empty(c) -> _Slots:
         zero = jnp.zeros(c, jnp.int32)
-        return {
-            "tab": _take(tables, zero),
-            "goal": goal[zero],
-            "pid": jnp.full(c, b, jnp.int32),
-            "active": jnp.zeros(c, bool),
-            "qc": qc0[zero],
-            "done": jnp.ones(c, bool),
-            "prev": jnp.full(c, inf),
-            "fin": jnp.full(c, inf),
-            "it": zero,
-            "att": zero,
-            "best_q": qc0[zero],
-            "best_err": jnp.full(c, inf),
-        }
+        return _Slots(
+            tables=tables.take(zero),
+            goal=goal[zero],
+            lane=jnp.full(c, b, jnp.int32),
+            active=jnp.zeros(c, bool),
+            qc=qc0[zero],
+            done=jnp.ones(c, bool),
+            prev_err=jnp.full(c, inf),
+            end_err=jnp.full(c, inf),
+            steps=zero,
+            attempt=zero,
+            best_q=qc0[zero],
+            best_err=jnp.full(c, inf),
+        )
 
-    def refill(st, nxt):
-        free = ~st["active"]
+    def refill(st: _Slots, nxt):
+        free = ~st.active
         src = nxt + jnp.cumsum(free.astype(jnp.int32)) - 1
         take = free & (src < n_pend)
         lane = order[jnp.clip(src, 0, b - 1)]
-        chain_n, lo_n, hi_n = _take(tables, lane)
-        chain_o, lo_o, hi_o = st["tab"]
         q_n = qc0[lane]
-        st = dict(st)
-        st["tab"] = (
-            tuple(_select(take, a, o, axis=1) for a, o in zip(chain_n, chain_o, strict=True)),
-            _select(take, lo_n, lo_o),
-            _select(take, hi_n, hi_o),
+        st = jdc.replace(
+            st,
+            tables=tables.take(lane).select(take, st.tables),
+            goal=_select(take, goal[lane], st.goal),
+            qc=_select(take, q_n, st.qc),
+            best_q=_select(take, q_n, st.best_q),
+            lane=jnp.where(take, lane, st.lane),
+            active=st.active | take,
+            done=st.done & ~take,
+            prev_err=jnp.where(take, inf, st.prev_err),
+            end_err=jnp.where(take, inf, st.end_err),
+            best_err=jnp.where(take, inf, st.best_err),
+            steps=jnp.where(take, 0, st.steps),
+            attempt=jnp.where(take, 0, st.attempt),
         )
-        st["goal"] = _select(take, goal[lane], st["goal"])
-        st["qc"] = _select(take, q_n, st["qc"])
-        st["best_q"] = _select(take, q_n, st["best_q"])
-        st["pid"] = jnp.where(take, lane, st["pid"])
-        st["active"] = st["active"] | take
-        st["done"] = st["done"] & ~take
-        for k in ("prev", "fin", "best_err"):
-            st[k] = jnp.where(take, inf, st[k])
-        for k in ("it", "att"):
-            st[k] = jnp.where(take, 0, st[k])
         return st, nxt + jnp.sum(take.astype(jnp.int32))
 
-    def iterate(st):
+    def iterate(st: _Slots) -> _Slots:
         def one(_, s):
             qc, done, prev, it, fin = s
-            qn, dn, pv, err = _step(st["tab"], st["goal"], opts, max_iters, qc, done, prev, it)
+            qn, dn, pv, err = _step(st.tables, st.goal, opts, max_iters, qc, done, prev, it)
             return qn, dn, pv, it + (~done).astype(jnp.int32), jnp.where(dn & ~done, err, fin)
 
-        s = (st["qc"], st["done"], st["prev"], st["it"], st["fin"])
+        s = (st.qc, st.done, st.prev_err, st.steps, st.end_err)
         qc, done, prev, it, fin = jax.lax.fori_loop(0, _TURN, one, s)
-        return {**st, "qc": qc, "done": done, "prev": prev, "it": it, "fin": fin}
+        return jdc.replace(st, qc=qc, done=done, prev_err=prev, steps=it, end_err=fin)
 
-    def turn(st, out_q, out_err):
+    def turn(st: _Slots, out_q, out_err):
         """Slots whose attempt ended: keep the best, then restart in place or retire."""
-        ended = st["active"] & st["done"]
-        better = ended & (st["fin"] < st["best_err"])
-        best_q = _select(better, st["qc"], st["best_q"])
-        best_err = jnp.where(better, st["fin"], st["best_err"])
-        retire = ended & ((best_err <= tol) | (st["att"] >= restarts))
+        ended = st.active & st.done
+        better = ended & (st.end_err < st.best_err)
+        best_q = _select(better, st.qc, st.best_q)
+        best_err = jnp.where(better, st.end_err, st.best_err)
+        retire = ended & ((best_err <= tol) | (st.attempt >= restarts))
         again = ended & ~retire
-        at = jnp.where(retire, st["pid"], b)  # b: out of range, dropped
+        at = jnp.where(retire, st.lane, b)  # b: out of range, dropped
         out_q = out_q.at[at].set(best_q, mode="drop")
         out_err = out_err.at[at].set(best_err, mode="drop")
-        att = st["att"] + again.astype(jnp.int32)
-        _, lo_s, hi_s = st["tab"]
-        start = lo_s + (hi_s - lo_s) * fracs[jnp.maximum(att - 1, 0)]
-        st = {
-            **st,
-            "best_q": best_q,
-            "best_err": best_err,
-            "att": att,
-            "qc": _select(again, start, st["qc"]),
-            "done": st["done"] & ~again,
-            "prev": jnp.where(again, inf, st["prev"]),
-            "fin": jnp.where(again, inf, st["fin"]),
-            "it": jnp.where(again, 0, st["it"]),
-            "active": st["active"] & ~retire,
-            "pid": jnp.where(retire, b, st["pid"]),
-        }
+        attempt = st.attempt + again.astype(jnp.int32)
+        lo, hi = st.tables.lower, st.tables.upper
+        start = lo + (hi - lo) * fracs[jnp.maximum(attempt - 1, 0)]
+        st = jdc.replace(
+            st,
+            best_q=best_q,
+            best_err=best_err,
+            attempt=attempt,
+            qc=_select(again, start, st.qc),
+            done=st.done & ~again,
+            prev_err=jnp.where(again, inf, st.prev_err),
+            end_err=jnp.where(again, inf, st.end_err),
+            steps=jnp.where(again, 0, st.steps),
+            active=st.active & ~retire,
+            lane=jnp.where(retire, b, st.lane),
+        )
         return st, out_q, out_err
 
     def phase(carry, c_next: int):
@@ -404,7 +490,7 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
 
         def cond(cs):
             st, nxt, _, _ = cs
-            n_act = jnp.sum(st["active"].astype(jnp.int32))
+            n_act = jnp.sum(st.active.astype(jnp.int32))
             return (n_act > 0) & ((nxt < n_pend) | (n_act > c_next))
 
         def body(cs):
@@ -415,17 +501,17 @@ def _solve_queue(tables, goal, qc0, pending, opts, max_iters: int, restarts: int
 
         return jax.lax.while_loop(cond, body, carry)
 
-    def shrink(st, c: int):
+    def shrink(st: _Slots, c: int) -> _Slots:
         """The active slots (at most ``c``) moved into a buffer of ``c`` slots."""
-        keep = jnp.nonzero(st["active"], size=c, fill_value=0)[0]
-        moved = {k: v[keep] for k, v in st.items() if k != "tab"}
-        moved["tab"] = _take(st["tab"], keep)
+        moved = st.take(jnp.nonzero(st.active, size=c, fill_value=0)[0])
         # Padding rows repeat slot 0 and must stay inactive.
-        real = jnp.arange(c) < jnp.sum(st["active"].astype(jnp.int32))
-        moved["active"] = moved["active"] & real
-        moved["done"] = moved["done"] | ~real
-        moved["pid"] = jnp.where(real, moved["pid"], b)
-        return moved
+        real = jnp.arange(c) < jnp.sum(st.active.astype(jnp.int32))
+        return jdc.replace(
+            moved,
+            active=moved.active & real,
+            done=moved.done | ~real,
+            lane=jnp.where(real, moved.lane, b),
+        )
 
     sizes = [min(_SLOTS, bucket(b))]
     while sizes[-1] > _MIN_SLOTS:
@@ -466,10 +552,12 @@ class LimbChains:
     slot: jax.Array
     """Index of each limb joint in the configuration vector (n_q in padding). Shape: (B, L)."""
 
-    def tables(self):
-        """((chain terms, joint-major), lower, upper) for the iterations."""
-        chain = (jnp.swapaxes(self.h_r, 0, 1), jnp.swapaxes(self.h_t, 0, 1), self.jtype.T)
-        return chain, self.lower, self.upper
+    def tables(self) -> _Tables:
+        """The iterations' tables: chain terms joint-major, and the limits."""
+        chain = _Chain(
+            h_r=jnp.swapaxes(self.h_r, 0, 1), h_t=jnp.swapaxes(self.h_t, 0, 1), jtype=self.jtype.T
+        )
+        return _Tables(chain=chain, lower=self.lower, upper=self.upper)
 
     def rows(self, lanes: jax.Array) -> LimbChains:
         """The chains of lanes ``lanes (C,)`` (rows gathered from every field)."""
@@ -477,7 +565,7 @@ class LimbChains:
 
     def contact(self, qc: jax.Array | None = None) -> jax.Array:
         """Contact point in the root-link frame at limb joints ``qc`` (default: the start). Shape: (B, 3)."""
-        p, _ = _chain_point(self.tables()[0], self.q if qc is None else qc)
+        p, _ = _chain_point(self.tables().chain, self.q if qc is None else qc)
         return p
 
 
@@ -565,13 +653,16 @@ def solve_limb_chains(
     goal = jax.lax.cond(
         jnp.all(finite),
         lambda: goal,
-        lambda: jnp.where(finite[:, None], goal, _chain_point(tables[0], qc0)[0]),
+        lambda: jnp.where(finite[:, None], goal, _chain_point(tables.chain, qc0)[0]),
     )
-    lam2 = jnp.asarray(damping, dt) ** 2
-    tol = jnp.asarray(tol, dt)
-    max_step = jnp.asarray(max_step, dt)
+    opts = _Options(
+        tol=jnp.asarray(tol, dt),
+        lam2=jnp.asarray(damping, dt) ** 2,
+        max_step=jnp.asarray(max_step, dt),
+        pace=jnp.asarray(pace, dt),
+        active_set=jnp.asarray(active_set, bool),
+    )
     b = qc0.shape[0]
-    opts = (tol, lam2, max_step, jnp.asarray(pace, dt), jnp.asarray(active_set, bool))
     if early_exit and not restarts and stragglers > 0:
         qc = _iterate_staged(
             tables, goal, qc0, ~finite, opts, max_iters, _STAGED_FIRST, min(stragglers, b)
@@ -582,7 +673,7 @@ def solve_limb_chains(
     else:
         qc = _iterate(tables, goal, qc0, ~finite, opts, max_iters, early_exit)
         err = _residual(tables, goal, qc)
-    converged = finite & (err <= tol)
+    converged = finite & (err <= opts.tol)
     return qc, jnp.where(finite, err, jnp.inf), converged
 
 
