@@ -15,7 +15,7 @@ import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -203,23 +203,48 @@ def _pose_chains(arrays, q_poses: np.ndarray):
 
 @dataclass
 class _Nodes:
-    """Search tree in flat lists; node 0 is the start path."""
+    """Search tree in flat lists, one entry per node (a path: its last pose); node 0 is the
+    empty path (<s>)."""
 
-    parent: list[int]
-    pose: list[int]
-    distance: list[float]
-    logp: list[float]
-    run: list[tuple[int, int]]
-    history: list[tuple[int, ...]]
-    q: list[np.ndarray]
-    contact: list[np.ndarray]
-    belief: list[np.ndarray]
-    root: list[np.ndarray]
-    clearance: list[tuple[float, int] | None]
+    parent: list[int] = field(default_factory=list)
+    """The path this one extends by one pose (-1 for node 0)."""
+    pose: list[int] = field(default_factory=list)
+    """Configuration pose id of the path's last pose."""
+    distance: list[float] = field(default_factory=list)
+    """Distance travelled along the path direction, metres."""
+    logp: list[float] = field(default_factory=list)
+    """Log-probability of the path under the n-gram model."""
+    run: list[tuple[int, int]] = field(default_factory=list)
+    """Consecutive poses each hand (LH, RH) has been in contact."""
+    history: list[tuple[int, ...]] = field(default_factory=list)
+    """The n-gram context: the last n - 1 pose ids (padded with -1)."""
+    q: list[np.ndarray | None] = field(default_factory=list)
+    """Joint vector of the validated pose (None for node 0)."""
+    contact: list[np.ndarray | None] = field(default_factory=list)
+    """Support point of each end effector (EE_NAMES order), world frame."""
+    belief: list[np.ndarray | None] = field(default_factory=list)
+    """E(Theta_Support) of each end effector's support point."""
+    root: list[np.ndarray | None] = field(default_factory=list)
+    """World root pose (x, y, z, qw, qx, qy, qz)."""
+    clearance: list[tuple[float, int] | None] = field(default_factory=list)
+    """(clearance, nearest sphere) of the pose, or None."""
 
     def add(
-        self, parent, pose, distance, logp, run, history, q, contact, belief, root, clearance
+        self,
+        *,
+        parent: int,
+        pose: int,
+        distance: float,
+        logp: float,
+        run: tuple[int, int],
+        history: tuple[int, ...],
+        q: np.ndarray | None = None,
+        contact: np.ndarray | None = None,
+        belief: np.ndarray | None = None,
+        root: np.ndarray | None = None,
+        clearance: tuple[float, int] | None = None,
     ) -> int:
+        """Append a node; returns its id."""
         self.parent.append(parent)
         self.pose.append(pose)
         self.distance.append(distance)
@@ -344,10 +369,11 @@ def plan_path(
             None,
         )
     # Node 0 is the empty path (<s>); its expansion validates the start pose.
-    nodes = _Nodes([], [], [], [], [], [], [], [], [], [], [])
+    nodes = _Nodes()
     nodes.add(
-        -1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None, None
-    )
+        parent=-1, pose=bos, distance=0.0, logp=0.0, run=(0, 0),
+        history=(-1,) * (n_hist - 1) + (bos,),
+    )  # fmt: skip
     heap: list[tuple[float, int]] = [(0.0, 0)]
     k = params.frontier
     trans = np.asarray(
@@ -470,17 +496,17 @@ def plan_path(
                 logp = nodes.logp[parent] + float(ex.step_logp[j, si])
                 step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
                 nid = nodes.add(
-                    parent,
-                    pose,
-                    nodes.distance[parent] + step,
-                    logp,
-                    (int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
-                    nodes.history[parent][1:] + (pose,),
-                    val.q[flat],
-                    val.contact[flat],
-                    val.belief[flat],
-                    val.root[flat],
-                    (float(val.clearance[flat]), int(val.nearest[flat])),
+                    parent=parent,
+                    pose=pose,
+                    distance=nodes.distance[parent] + step,
+                    logp=logp,
+                    run=(int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
+                    history=nodes.history[parent][1:] + (pose,),
+                    q=val.q[flat],
+                    contact=val.contact[flat],
+                    belief=val.belief[flat],
+                    root=val.root[flat],
+                    clearance=(float(val.clearance[flat]), int(val.nearest[flat])),
                 )
                 progress.reached(nodes.distance[nid], stats["iterations"])
                 heapq.heappush(heap, (heap_key(logp), nid))
@@ -639,7 +665,9 @@ class _Progress:
             from afford_jax.terrain import blockage
 
             # Where the walkable ground ends within a stride of the farthest pose, and why.
-            ahead = blockage(env.task_terrain(task.start[:2]), task.start, task.direction, task.distance)
+            ahead = blockage(
+                env.task_terrain(task.start[:2]), task.start, task.direction, task.distance
+            )
             if ahead is not None and ahead[0] <= self.distance + _BLOCK_AHEAD:
                 out += "; " + ahead[2]
         return out
