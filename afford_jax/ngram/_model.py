@@ -108,11 +108,6 @@ class NgramModel:
         ctx = ctx[max(0, len(ctx) - (self.order - 1)) :] if self.order > 1 else ()
         return backoff_logprob(self.logp, self.bow, ctx, token)
 
-    def sentence_logprob(self, tokens: Sequence[str]) -> float:
-        """log10 P of a whole sentence with implied ``<s>`` ... ``</s>``."""
-        padded = [BOS, *tokens, EOS]
-        return sum(self.logprob(padded[:i], padded[i]) for i in range(1, len(padded)))
-
     def to_tables(self, pose_names: Sequence[str]):
         """Array form for jitted scoring; see :func:`afford_jax.ngram.build_tables`."""
         from afford_jax.ngram._tables import build_tables

@@ -274,7 +274,7 @@ def _stop_reason(
     return None
 
 
-def _validate_task(task: Task, params: PlannerParams) -> None:
+def _validate_task(task: Task) -> None:
     if not (math.isfinite(task.distance) and task.distance > 0):
         raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
     if not np.all(np.isfinite(task.start)):
@@ -286,7 +286,7 @@ def plan_path(
 ) -> Plan:
     """Best-first search (Algorithm 1); exact mode for ``params.frontier == 1``, a beam otherwise."""
     params = params or PlannerParams()
-    _validate_task(task, params)
+    _validate_task(task)
     limit = min(
         float(env.hand_index.reach * env.hand_index.cell_size),
         float(env.foot_index.reach * env.foot_index.cell_size),

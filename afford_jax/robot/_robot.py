@@ -15,10 +15,6 @@ from afford_jax.robot._profile import EE_NAMES, RobotProfile, load_profile
 from afford_jax.robot._urdf import parse_urdf
 
 
-def _yaw_quat(yaw: float) -> np.ndarray:
-    return np.array([np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2)])
-
-
 @dataclasses.dataclass(frozen=True, eq=False)
 class Robot:
     """A humanoid ready for planning: names, limits, neutral pose and the kernel arrays."""

@@ -210,9 +210,7 @@ def _boundary(uv: np.ndarray, hull: str, concave_ratio: float) -> np.ndarray | N
     return poly
 
 
-def _primitive(
-    pts, normal, src_idx, hull, concave_ratio, view_ref, horizontal_cos
-) -> Primitive | None:
+def _primitive(pts, src_idx, hull, concave_ratio, view_ref, horizontal_cos) -> Primitive | None:
     c, n = _fit_plane(pts)
     if abs(n[2]) >= horizontal_cos:
         n = n if n[2] > 0 else -n  # horizontal patches face up
@@ -384,9 +382,9 @@ def extract_primitives(
     order = np.argsort(pt_label, kind="stable")  # source points grouped by patch, ascending index
     bounds = np.searchsorted(pt_label[order], np.arange(len(found) + 1))
     prims: list[Primitive] = []
-    for k, (vox, n_b) in enumerate(found):
+    for k, (vox, _) in enumerate(found):
         src = order[bounds[k] : bounds[k + 1]]
-        p = _primitive(pts[vox], n_b, src, hull, concave_ratio, view_ref, horizontal_cos)
+        p = _primitive(pts[vox], src, hull, concave_ratio, view_ref, horizontal_cos)
         if p is not None and p.extents[1] >= 2.0 * voxel:
             prims.append(p)
     prims.sort(key=lambda p: (-p.n_inliers, float(p.centroid[2])))
