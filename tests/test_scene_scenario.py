@@ -15,6 +15,7 @@ from afford_jax.scene import (
     build_scene_mesh,
     load_scenario,
     parse_scenario,
+    scenario_path,
     scene_parts,
 )
 
@@ -35,13 +36,14 @@ def test_all_scenarios_load_by_name_and_path(scenarios):
         assert load_scenario(REPO / "scenarios" / f"{name}.yaml") == sc
 
 
-def test_repo_copies_match_package_copies():
-    # The package copy is canonical; the repository's scenarios/ must hold the same bytes.
+def test_one_source_of_scenario_files():
+    # The package folder is the source (shipped as package data); the repository's top-level
+    # scenarios/ is a link to it, so the two cannot drift apart.
     pkg = REPO / "afford_jax" / "scenarios"
-    names = sorted(p.name for p in pkg.glob("*.yaml"))
-    assert names == sorted(p.name for p in (REPO / "scenarios").glob("*.yaml"))
-    for n in names:
-        assert (pkg / n).read_bytes() == (REPO / "scenarios" / n).read_bytes(), n
+    assert (REPO / "scenarios").is_dir()
+    assert (REPO / "scenarios").resolve() == pkg.resolve()
+    assert set(available_scenarios()) == {p.stem for p in pkg.glob("*.yaml")}
+    assert scenario_path("scenario_1a").parent.resolve() == pkg.resolve()
 
 
 def test_layouts_follow_the_paper(scenarios):

@@ -2,9 +2,9 @@
 
 A scenario is a YAML file validated with pydantic. Every size is in metres,
 every angle in degrees, the world frame is z up with the floor at
-``floor_z``. Canonical files live in ``afford_jax/scenarios/`` (package data);
-the repository's ``scenarios/`` folder holds identical copies for browsing,
-and a test checks that the two agree.
+``floor_z``. The shipped files live in ``afford_jax/scenarios/`` (package data, so an
+installed package finds them); the repository's top-level ``scenarios/`` is a link to that
+folder, not a copy.
 
 A scenario may also describe a capture that is not level (``capture_tilt_deg``): the simulated
 registered cloud is then rotated about the path start, as a hand-held or head-mounted sensor's
@@ -46,7 +46,6 @@ MAX_SCENARIO_BYTES = 1_000_000
 """Largest scenario file, bytes (checked before it is parsed; the shipped ones are < 3 kB)."""
 
 _PACKAGE_DIR = Path(__file__).resolve().parent.parent / "scenarios"
-_REPO_DIR = Path(__file__).resolve().parent.parent.parent / "scenarios"
 
 Pos = Annotated[float, Field(gt=0.0)]
 Length = Annotated[float, Field(gt=0.0, le=MAX_HALLWAY_M)]
@@ -395,21 +394,16 @@ def _table_corners(t: Table) -> np.ndarray:
 
 
 def scenario_path(name: str) -> Path:
-    """The YAML file of a shipped scenario (package copy first, then the repository's ``scenarios/``)."""
-    for folder in (_PACKAGE_DIR, _REPO_DIR):
-        p = folder / f"{name}.yaml"
-        if p.is_file():
-            return p
+    """The YAML file of a shipped scenario (``afford_jax/scenarios/NAME.yaml``)."""
+    p = _PACKAGE_DIR / f"{name}.yaml"
+    if p.is_file():
+        return p
     raise ValueError(f"unknown scenario {name!r}; available: {', '.join(available_scenarios())}")
 
 
 def available_scenarios() -> tuple[str, ...]:
     """Names of the shipped scenario files."""
-    names = set()
-    for folder in (_PACKAGE_DIR, _REPO_DIR):
-        if folder.is_dir():
-            names.update(p.stem for p in folder.glob("*.yaml"))
-    return tuple(sorted(names))
+    return tuple(sorted(p.stem for p in _PACKAGE_DIR.glob("*.yaml")))
 
 
 _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when installed
