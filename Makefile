@@ -2,7 +2,7 @@
 #   make demo   # venv + install + plan the default scenario
 #   make test   # venv + install + the test suite (what CI runs)
 #   make test-fast  # the tests not marked slow: a quick loop while editing (about a minute)
-#   make check  # ruff, then the fast tests
+#   make check  # ruff (lint and format), the type checker (mypy), then the fast tests
 #   make notebooks  # run notebooks/*.ipynb into HTML under build/notebooks/ (not committed)
 PYTHON ?= python3
 VENV   ?= .venv
@@ -11,7 +11,7 @@ BIN     = $(VENV)/bin
 FIND_LINKS = $(if $(wildcard /opt/wheels),--find-links /opt/wheels,)
 STAMP   = $(VENV)/.installed
 
-.PHONY: setup sysdeps demo test test-fast check bench lint notebooks clean
+.PHONY: setup sysdeps demo test test-fast check bench lint typecheck notebooks clean
 
 setup: sysdeps $(STAMP)
 
@@ -47,8 +47,13 @@ notebooks: setup
 
 lint: setup
 	$(BIN)/ruff check afford_jax tests benchmarks
+	$(BIN)/ruff format --check afford_jax tests benchmarks
 
-check: lint test-fast
+# mypy over the package ([tool.mypy] in pyproject.toml).
+typecheck: setup
+	$(BIN)/mypy
+
+check: lint typecheck test-fast
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -17,6 +17,7 @@ from collections.abc import Callable
 DEFAULT_SCENARIO = "scenario_1a"
 NGRAM_VARIANTS = ("interpolated", "backoff")
 
+
 def plan(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "scenario", nargs="?", help=f"scenario name or YAML (default {DEFAULT_SCENARIO})"

@@ -101,6 +101,5 @@ def from_matrix(r) -> np.ndarray:
         q[1 + i] = 0.25 * s
         q[1 + j] = (m[j, i] + m[i, j]) / s
         q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    q = q / np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+    unit = np.array(q) / np.linalg.norm(q)
+    return unit if unit[0] >= 0 else -unit

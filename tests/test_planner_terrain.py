@@ -44,8 +44,12 @@ def _scene(name, *, stairs=(), ramps=(), tables=(), start=(0.5, 0.0), heading=0.
             "start": list(start),
             "heading_deg": heading,
             "distances": [distance],
-            "hallway": {"center": [length / 2, 0.0], "length": length, "width": 2.4,
-                        "wall_height": 3.2},  # fmt: skip
+            "hallway": {
+                "center": [length / 2, 0.0],
+                "length": length,
+                "width": 2.4,
+                "wall_height": 3.2,
+            },
             "stairs": list(stairs),
             "ramps": list(ramps),
             "tables": list(tables),
@@ -67,7 +71,9 @@ def _blocks(sc):
 
 
 def _box_distance(p, centre, size, yaw):
-    rot = np.array([[math.cos(yaw), math.sin(yaw), 0], [-math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+    rot = np.array(
+        [[math.cos(yaw), math.sin(yaw), 0], [-math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]]
+    )
     local = (p - centre) @ rot.T
     return np.linalg.norm(np.maximum(np.abs(local) - size / 2, 0.0), axis=1)
 
@@ -117,8 +123,16 @@ def test_single_step_onto_a_platform(seed, model, spheres):
     riser = 0.5 + float(rng.uniform(0.9, 1.5))
     sc = _scene(
         f"step_{seed}",
-        stairs=[{"start": [riser, 0.0], "width": 2.4, "rise": rise, "steps": 0, "base_z": rise,
-                 "landing": 7.5 - riser}],  # fmt: skip
+        stairs=[
+            {
+                "start": [riser, 0.0],
+                "width": 2.4,
+                "rise": rise,
+                "steps": 0,
+                "base_z": rise,
+                "landing": 7.5 - riser,
+            }
+        ],
         distance=3.0,
     )
     plan = plan_scenario(sc, params=FRONTIER)
@@ -146,7 +160,9 @@ def test_stairs_up_and_down(seed, model, spheres):
     foot = 0.5 + float(rng.uniform(1.0, 1.4))
     top = f["steps"] * f["rise"]
     stairs = {"start": [foot, 0.0], "width": 2.4, "landing": 4.0, **f}
-    up = _scene(f"stairs_up_{seed}", stairs=[stairs], distance=foot - 0.5 + f["steps"] * f["run"] + 1.0)
+    up = _scene(
+        f"stairs_up_{seed}", stairs=[stairs], distance=foot - 0.5 + f["steps"] * f["run"] + 1.0
+    )
     plan = plan_scenario(up, params=FRONTIER)
     assert plan.found, plan.reason
     _check_feet_on_ground(up, plan)
@@ -180,10 +196,18 @@ def test_ramp(seed, model):
     rise = length * math.sin(math.radians(slope))
     sc = _scene(
         f"ramp_{seed}",
-        ramps=[{"center": [x0 + half, 0.0, rise / 2], "size": [length, 2.4, 0.1],
-                "slope_deg": slope}],  # fmt: skip
-        stairs=[{"start": [x0 + 2 * half, 0.0], "width": 2.4, "steps": 0, "base_z": rise,
-                 "landing": 3.0}],  # fmt: skip
+        ramps=[
+            {"center": [x0 + half, 0.0, rise / 2], "size": [length, 2.4, 0.1], "slope_deg": slope}
+        ],
+        stairs=[
+            {
+                "start": [x0 + 2 * half, 0.0],
+                "width": 2.4,
+                "steps": 0,
+                "base_z": rise,
+                "landing": 3.0,
+            }
+        ],
         length=9.0,
         distance=x0 - 0.5 + 2 * half + 0.6,
     )
@@ -217,8 +241,9 @@ def test_slope_beyond_the_supported_range_is_refused():
     rise = length * math.sin(math.radians(slope))
     sc = _scene(
         "steep_ramp",
-        ramps=[{"center": [x0 + half, 0.0, rise / 2], "size": [length, 2.4, 0.1],
-                "slope_deg": slope}],  # fmt: skip
+        ramps=[
+            {"center": [x0 + half, 0.0, rise / 2], "size": [length, 2.4, 0.1], "slope_deg": slope}
+        ],
     )
     plan = plan_scenario(sc, params=FRONTIER)
     assert not plan.found

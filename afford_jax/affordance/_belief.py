@@ -28,26 +28,26 @@ Choices (the paper cites Kaiser et al. for the formalism but gives no formulas):
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
-from jax import Array
 
 # A mass triple whose conflict is total (Dempster's rule undefined) becomes vacuous.
 _CONFLICT_EPS = 1e-12
 
 
-def masses(m_true: Array, m_false: Array) -> Array:
+def masses(m_true: jax.Array, m_false: jax.Array) -> jax.Array:
     """Stack a mass triple from ``m_true`` and ``m_false``; the rest is ignorance. Shape: (..., 3)."""
     m_true = jnp.clip(m_true, 0.0, 1.0)
     m_false = jnp.clip(m_false, 0.0, 1.0 - m_true)
     return jnp.stack([m_true, m_false, 1.0 - m_true - m_false], axis=-1)
 
 
-def vacuous(shape: tuple[int, ...] = ()) -> Array:
+def vacuous(shape: tuple[int, ...] = ()) -> jax.Array:
     """Total ignorance (0, 0, 1). Shape: (*shape, 3)."""
     return jnp.broadcast_to(jnp.array([0.0, 0.0, 1.0], jnp.float32), (*shape, 3))
 
 
-def soft_threshold(q: Array, lo: Array, hi: Array) -> Array:
+def soft_threshold(q: jax.Array, lo: jax.Array | float, hi: jax.Array | float) -> jax.Array:
     """Position of ``q`` in the band from ``lo`` (no) to ``hi`` (yes), in [0, 1]; NaN -> 0.
 
     ``hi < lo`` reverses the direction (small ``q`` is good). A zero-width band
@@ -67,20 +67,22 @@ def soft_threshold(q: Array, lo: Array, hi: Array) -> Array:
     return jnp.where(finite & jnp.isfinite(s), jnp.clip(s, 0.0, 1.0), 0.0)
 
 
-def threshold_evidence(q: Array, lo: Array, hi: Array, certainty: Array) -> Array:
+def threshold_evidence(
+    q: jax.Array, lo: jax.Array | float, hi: jax.Array | float, certainty: jax.Array
+) -> jax.Array:
     """Two-sided evidence from a property ``q`` (soft threshold ``lo`` -> ``hi``). Shape: (..., 3)."""
     s = soft_threshold(q, lo, hi)
     c = jnp.clip(certainty, 0.0, 1.0)
     return masses(c * s * s, c * (1.0 - s) * (1.0 - s))
 
 
-def support_evidence(q: Array, lo: Array, hi: Array, certainty: Array) -> Array:
+def support_evidence(q: jax.Array, lo: jax.Array, hi: jax.Array, certainty: jax.Array) -> jax.Array:
     """One-sided evidence: confirms the proposition as ``q`` passes ``lo`` -> ``hi``, else ignorance. Shape: (..., 3)."""
     s = soft_threshold(q, lo, hi)
     return masses(jnp.clip(certainty, 0.0, 1.0) * s, jnp.zeros_like(s))
 
 
-def dempster(a: Array, b: Array) -> Array:
+def dempster(a: jax.Array, b: jax.Array) -> jax.Array:
     """Dempster's rule of combination of two mass triples on {T, F}. Shape: (..., 3).
 
     Total conflict (one source certain of T, the other of F) has no Dempster
@@ -99,7 +101,7 @@ def dempster(a: Array, b: Array) -> Array:
     return masses(t, f)
 
 
-def conjunction(a: Array, b: Array) -> Array:
+def conjunction(a: jax.Array, b: jax.Array) -> jax.Array:
     """Conjunctive composition "A and B" of independent propositions on belief intervals. Shape: (..., 3).
 
     ``Bel = Bel_a Bel_b`` and ``Pl = Pl_a Pl_b``, so ``m_true = at bt`` and
@@ -110,17 +112,17 @@ def conjunction(a: Array, b: Array) -> Array:
     return masses(t, f)
 
 
-def expectation(m: Array) -> Array:
+def expectation(m: jax.Array) -> jax.Array:
     """Pignistic expected probability ``m_true + m_unknown / 2``, in [0, 1]. Shape: (...)."""
     e = m[..., 0] + 0.5 * m[..., 2]
     return jnp.where(jnp.isfinite(e), jnp.clip(e, 0.0, 1.0), 0.0)
 
 
-def belief(m: Array) -> Array:
+def belief(m: jax.Array) -> jax.Array:
     """Belief (lower probability) of the affordance, ``m_true``. Shape: (...)."""
     return m[..., 0]
 
 
-def plausibility(m: Array) -> Array:
+def plausibility(m: jax.Array) -> jax.Array:
     """Plausibility (upper probability) of the affordance, ``1 - m_false``. Shape: (...)."""
     return 1.0 - m[..., 1]

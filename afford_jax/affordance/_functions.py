@@ -29,8 +29,8 @@ Choices (grounded in Kaiser et al.'s property and affordance belief functions):
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
-from jax import Array
 
 from afford_jax.affordance._belief import (
     conjunction,
@@ -44,14 +44,14 @@ from afford_jax.affordance._geometry import PrimitiveArrays, polygon_signed_dist
 from afford_jax.affordance._params import BeliefParams
 
 
-def horizontal_belief(prims: PrimitiveArrays, params: BeliefParams) -> Array:
+def horizontal_belief(prims: PrimitiveArrays, params: BeliefParams) -> jax.Array:
     """Theta_Horizontal for every primitive. Shape: (K, 3)."""
     return threshold_evidence(
         prims.normal[:, 2], params.cos_tilt_lo, params.cos_tilt_hi, params.horizontal_certainty
     )
 
 
-def fixed_belief(prims: PrimitiveArrays, params: BeliefParams) -> Array:
+def fixed_belief(prims: PrimitiveArrays, params: BeliefParams) -> jax.Array:
     """Theta_Fixed for every primitive: size and structure evidence, Dempster-combined. Shape: (K, 3)."""
     size = support_evidence(prims.area, params.area_lo, params.area_hi, params.area_certainty)
     structure = support_evidence(
@@ -60,20 +60,22 @@ def fixed_belief(prims: PrimitiveArrays, params: BeliefParams) -> Array:
     return dempster(size, structure)
 
 
-def primitive_belief(prims: PrimitiveArrays, params: BeliefParams) -> Array:
+def primitive_belief(prims: PrimitiveArrays, params: BeliefParams) -> jax.Array:
     """Theta_Horizontal AND Theta_Fixed per primitive, invalid ones set to (0, 1, 0). Shape: (K, 3)."""
     m = conjunction(horizontal_belief(prims, params), fixed_belief(prims, params))
     return jnp.where(prims.valid[:, None], m, jnp.array([0.0, 1.0, 0.0], m.dtype))
 
 
-def footprint_support(half_size: Array, direction: Array, ax: Array, ay: Array) -> Array:
+def footprint_support(
+    half_size: jax.Array, direction: jax.Array, ax: jax.Array, ay: jax.Array
+) -> jax.Array:
     """Reach of a rectangular footprint (axes ``ax``, ``ay``) along a unit in-plane ``direction``. Shape: (...)."""
     return half_size[0] * jnp.abs(jnp.sum(direction * ax, axis=-1)) + half_size[1] * jnp.abs(
         jnp.sum(direction * ay, axis=-1)
     )
 
 
-def height_evidence(z: Array, floor_z: Array, params: BeliefParams) -> Array:
+def height_evidence(z: jax.Array, floor_z: jax.Array, params: BeliefParams) -> jax.Array:
     """Evidence that height ``z`` above the floor is in the effector's working band. Shape: (..., 3)."""
     h = z - floor_z
     b = params.height_band
@@ -82,14 +84,18 @@ def height_evidence(z: Array, floor_z: Array, params: BeliefParams) -> Array:
     return masses(c * s * s, c * (1.0 - s) * (1.0 - s))
 
 
-def fit_evidence(clearance: Array, params: BeliefParams) -> Array:
+def fit_evidence(clearance: jax.Array, params: BeliefParams) -> jax.Array:
     """Evidence that the footprint fits, from its clearance to the boundary. Shape: (..., 3)."""
     return threshold_evidence(clearance, 0.0, params.margin_full, params.fit_certainty)
 
 
 def platform_belief(
-    prims: PrimitiveArrays, pid: Array, position: Array, rotation: Array, params: BeliefParams
-) -> Array:
+    prims: PrimitiveArrays,
+    pid: jax.Array,
+    position: jax.Array,
+    rotation: jax.Array,
+    params: BeliefParams,
+) -> jax.Array:
     """Theta_G-Platform of poses ``(position (B,3), rotation (B,3,3))`` on primitives ``pid (B,)``. Shape: (B, 3)."""
     k = jnp.clip(pid, 0, prims.normal.shape[0] - 1)
     n = prims.normal[k]
@@ -122,8 +128,12 @@ def platform_belief(
 
 
 def support_belief(
-    prims: PrimitiveArrays, pid: Array, position: Array, rotation: Array, params: BeliefParams
-) -> Array:
+    prims: PrimitiveArrays,
+    pid: jax.Array,
+    position: jax.Array,
+    rotation: jax.Array,
+    params: BeliefParams,
+) -> jax.Array:
     """Theta_Support of poses on primitives ``pid``: platform AND horizontal AND fixed. Shape: (B, 3)."""
     k = jnp.clip(pid, 0, prims.normal.shape[0] - 1)
     per_prim = primitive_belief(prims, params)[k]

@@ -16,7 +16,6 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
-from jax import Array
 
 from afford_jax.scene._primitive import Primitive
 
@@ -34,25 +33,25 @@ def next_pow2(n: int, minimum: int = 1) -> int:
 class PrimitiveArrays:
     """Planar primitives padded to a static bucket (host-built, kernel-read)."""
 
-    normal: Array
+    normal: jax.Array
     """Unit plane normals (zeros where invalid). Shape: (K, 3)."""
-    centroid: Array
+    centroid: jax.Array
     """Plane origins. Shape: (K, 3)."""
-    basis: Array
+    basis: jax.Array
     """In-plane axes u, v as rows. Shape: (K, 2, 3)."""
-    vertices: Array
+    vertices: jax.Array
     """Counter-clockwise boundary vertices in plane coordinates, padded by repeating the last. Shape: (K, E, 2)."""
-    edge_mask: Array
+    edge_mask: jax.Array
     """True for real edges (vertex i to i + 1, closing edge included). Shape: (K, E)."""
-    area: Array
+    area: jax.Array
     """Boundary polygon area, m^2. Shape: (K,)."""
-    extent: Array
+    extent: jax.Array
     """Longest side of the oriented bounding rectangle, m. Shape: (K,)."""
-    valid: Array
+    valid: jax.Array
     """True for real primitives with finite geometry. Shape: (K,)."""
-    floor_z: Array
+    floor_z: jax.Array
     """Height of the floor: the lowest horizontal primitive of >= 1 m^2 (else the lowest horizontal, else 0). Shape: ()."""
-    ground_z: Array
+    ground_z: jax.Array
     """Height of the ground a robot using each primitive stands on (the effectors' working
     height band is measured from it); ``floor_z`` unless given. Shape: (K,)."""
 
@@ -87,7 +86,9 @@ def _finite(*arrays: np.ndarray) -> bool:
 
 
 def pack_primitives(
-    primitives: Sequence[Primitive], max_edges: int = 64, ground_z: Sequence[float] | None = None
+    primitives: Sequence[Primitive],
+    max_edges: int = 64,
+    ground_z: Sequence[float] | np.ndarray | None = None,
 ) -> PrimitiveArrays:
     """Pad ``primitives`` into a :class:`PrimitiveArrays` (K and E bucketed to powers of two)."""
     if max_edges < 3:
@@ -141,7 +142,9 @@ def pack_primitives(
     if ground_z is not None:
         g = np.asarray(ground_z, np.float64).reshape(-1)
         if g.shape != (len(prims),) or not np.all(np.isfinite(g)):
-            raise ValueError(f"ground_z must be one finite height per primitive ({len(prims)}), got {g.shape}")
+            raise ValueError(
+                f"ground_z must be one finite height per primitive ({len(prims)}), got {g.shape}"
+            )
         ground[: len(prims)] = g
     return PrimitiveArrays(
         normal=jnp.asarray(normal),
@@ -157,7 +160,9 @@ def pack_primitives(
     )
 
 
-def polygon_signed_distance(uv: Array, vertices: Array, edge_mask: Array) -> tuple[Array, Array]:
+def polygon_signed_distance(
+    uv: jax.Array, vertices: jax.Array, edge_mask: jax.Array
+) -> tuple[jax.Array, jax.Array]:
     """Signed distance of points to their polygon's boundary (> 0 inside), and the nearest edge's outward normal.
 
     ``uv`` (B, 2), ``vertices`` (B, E, 2) counter-clockwise, ``edge_mask`` (B, E).
@@ -205,7 +210,9 @@ def polygon_signed_distance(uv: Array, vertices: Array, edge_mask: Array) -> tup
     return sd, normal
 
 
-def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array, Array, Array]:
+def _edge_tables(
+    vertices: jax.Array, edge_mask: jax.Array
+) -> tuple[jax.Array, jax.Array, jax.Array, jax.Array, jax.Array]:
     """Per-primitive edge start, end's y, direction, squared length and outward normal.
     Shapes: (K, E, 2) / (K, E)."""
     a = vertices
@@ -224,8 +231,8 @@ def _edge_tables(vertices: Array, edge_mask: Array) -> tuple[Array, Array, Array
 
 
 def polygon_signed_distance_by_id(
-    uv: Array, pid: Array, vertices: Array, edge_mask: Array
-) -> tuple[Array, Array]:
+    uv: jax.Array, pid: jax.Array, vertices: jax.Array, edge_mask: jax.Array
+) -> tuple[jax.Array, jax.Array]:
     """As :func:`polygon_signed_distance` for points ``uv (B, 2)`` on primitives ``pid (B,)`` of the tables ``(K, E, 2)``.
 
     Loops over the E edges (``lax.fori_loop``) gathering one edge per point per

@@ -45,7 +45,6 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
-from jax import Array
 
 from afford_jax._jit import KernelJit, traced
 from afford_jax.affordance._geometry import next_pow2
@@ -72,29 +71,29 @@ _ROWS = np.array(
 class GridIndex:
     """Points sorted by grid cell (compressed rows), with each cell's start offset."""
 
-    points: Array
+    points: jax.Array
     """The indexed points, input order (then far-away pad rows when built with ``bucket``). Shape: (N, 3)."""
-    expectation: Array
+    expectation: jax.Array
     """E(Theta_Support) of each point (0 in pad rows). Shape: (N,)."""
-    sorted_points: Array
+    sorted_points: jax.Array
     """Coordinates in cell order, x/y/z rows, then ``row_len`` pad columns of 1e9. Shape: (3, K + L)."""
-    sorted_index: Array
+    sorted_index: jax.Array
     """Point index of each sorted slot, -1 pad. Shape: (K + L,)."""
-    sorted_expectation: Array
+    sorted_expectation: jax.Array
     """E of each sorted slot, 0 pad. Shape: (K + L,)."""
-    cell_start: Array
+    cell_start: jax.Array
     """Offset of each cell's first point in the sorted order; the last entry is K. Shape: (n_cells + 1,)."""
-    origin: Array
+    origin: jax.Array
     """Lower corner of cell (0, 0, 0). Shape: (3,)."""
-    cell_size: Array
+    cell_size: jax.Array
     """Edge length of a cell in y and z (x: cell_size / 4), m. Shape: ()."""
-    dims: Array
+    dims: jax.Array
     """Cells along x, y, z. Shape: (3,)."""
-    dropped: Array
+    dropped: jax.Array
     """Points left out because their cell was full. Shape: ()."""
-    index_s: Array
+    index_s: jax.Array
     """Host seconds spent building the index (Table I's octree column). Shape: ()."""
-    n_points: Array
+    n_points: jax.Array
     """Number of indexed points (pad rows excluded). Shape: ()."""
     reach: jdc.Static[int] = 1
     """Neighbourhood half-width in cells (1: 3 x 3 rows in y, z)."""
@@ -118,17 +117,20 @@ class GridIndex:
 
 @jdc.pytree_dataclass
 class RadiusResult:
-    """Up to M neighbours per query, nearest first."""
+    """Up to M neighbours per query, nearest first.
 
-    idx: Array
+    JAX arrays from :func:`radius_query`, numpy arrays from :func:`radius_query_ckdtree`.
+    """
+
+    idx: jax.Array | np.ndarray
     """Point indices, -1 pad. Shape: (Q, M)."""
-    dist: Array
+    dist: jax.Array | np.ndarray
     """Distances, +inf in padded slots. Shape: (Q, M)."""
-    expectation: Array
+    expectation: jax.Array | np.ndarray
     """E of each neighbour, 0 in padded slots. Shape: (Q, M)."""
-    mask: Array
+    mask: jax.Array | np.ndarray
     """True for real neighbours. Shape: (Q, M)."""
-    count: Array
+    count: jax.Array | np.ndarray
     """Number of points within the radius (may exceed M). Shape: (Q,)."""
 
 
@@ -273,7 +275,7 @@ def _layer_shift(pts: np.ndarray, origin: np.ndarray, cs: float, bucket: bool) -
     for k in range(4):
         pad = (-(k + quarter.shape[0])) % 4
         lifted = np.pad(quarter, ((k, pad), (0, 0)))
-        rows = _rows_per_query(lifted.reshape(-1, 4, quarter.shape[1]).any(axis=1), bucket)
+        rows = _rows_per_query(np.any(lifted.reshape(-1, 4, quarter.shape[1]), axis=1), bucket)
         if best_rows is None or rows < best_rows:
             best, best_rows = k, rows
         if best_rows <= 3:  # one layer of rows: no shift can do better once bucketed
@@ -292,7 +294,9 @@ def _rows_per_query(filled: np.ndarray, bucket: bool) -> int:
         return 3 if bucket else 1
     pad = np.pad(filled.astype(np.int32), 1)
     nz, ny = filled.shape
-    count = sum(pad[1 + dz : 1 + dz + nz, 1 + dy : 1 + dy + ny] for dz, dy in _ROWS[:, ::-1])
+    count = np.sum(
+        [pad[1 + dz : 1 + dz + nz, 1 + dy : 1 + dy + ny] for dz, dy in _ROWS[:, ::-1]], 0
+    )
     r = int(count.max())
     return -(-r // 3) * 3 if bucket else r
 
@@ -320,7 +324,7 @@ def _check_radius(index: GridIndex, radius) -> None:
 
 
 def radius_query(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 16
 ) -> RadiusResult:
     """The ``max_candidates`` nearest indexed points within ``radius`` of each query ``(Q, 3)``.
 
@@ -349,7 +353,7 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _row_ranges(index: GridIndex, q: Array, radius: Array):
+def _row_ranges(index: GridIndex, q: jax.Array, radius: jax.Array):
     """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, R), length (Q, R)).
 
     Range ``j`` of query ``i`` is the contiguous slice ``start[i, j] : start[i, j] + length[i, j]``
@@ -393,21 +397,21 @@ def _row_ranges(index: GridIndex, q: Array, radius: Array):
     return qs, r, start, length
 
 
-def _slice_rows(table: Array, start: Array, width: int) -> Array:
+def _slice_rows(table: jax.Array, start: jax.Array, width: int) -> jax.Array:
     """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, R)``: (Q, R, [3,] L)."""
     if table.ndim == 1:
         return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
     return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
 
 
-def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
+def _point_of(index: GridIndex, start: jax.Array, slot: jax.Array) -> jax.Array:
     """Point index of slots ``(Q, k)`` of the R rows (slot ``s`` is ``start[s // L] + s % L``)."""
     width = index.row_len
     at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
     return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
 
 
-def _slots(index: GridIndex, q: Array, radius: Array):
+def _slots(index: GridIndex, q: jax.Array, radius: jax.Array):
     """Candidate slots of each query: d2, within (Q, R L) and each row range's start (Q, R).
 
     Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
@@ -429,7 +433,7 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     return d2, within, start
 
 
-def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
+def _radius_query(index: GridIndex, q: jax.Array, radius: jax.Array, m: int) -> RadiusResult:
     d2, within, start = _slots(index, q, radius)
     n_q, n_slots = d2.shape
     # f32 sum: XLA CPU runs float reductions much faster than integer ones.
@@ -484,7 +488,7 @@ _radius_query_jit = KernelJit(radius_query, static_argnames=("max_candidates",))
 
 
 def radius_query_jit(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 16
 ) -> RadiusResult:
     """:func:`radius_query` jitted: with ``afford_jax._jit.CPU_OPTIONS`` called with concrete arrays, plain under a caller's jit.
 

@@ -7,11 +7,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 import yaml
-from jax import Array
 
 EFFECTORS = ("hand", "foot")
 _DEFAULT_FILE = Path(__file__).with_name("params.yaml")
@@ -21,45 +21,45 @@ _DEFAULT_FILE = Path(__file__).with_name("params.yaml")
 class BeliefParams:
     """Traced parameters of Theta_Support for one effector (a sweep does not recompile)."""
 
-    cos_tilt_lo: Array
+    cos_tilt_lo: jax.Array
     """Cosine of the normal's tilt from +z with no horizontal evidence. Shape: ()."""
-    cos_tilt_hi: Array
+    cos_tilt_hi: jax.Array
     """Cosine of the tilt with full horizontal evidence. Shape: ()."""
-    horizontal_certainty: Array
+    horizontal_certainty: jax.Array
     """Certainty of Theta_Horizontal. Shape: ()."""
-    area_lo: Array
+    area_lo: jax.Array
     """Area (m^2) where size evidence for immobility starts. Shape: ()."""
-    area_hi: Array
+    area_hi: jax.Array
     """Area (m^2) of full size evidence. Shape: ()."""
-    area_certainty: Array
+    area_certainty: jax.Array
     """Certainty of the size evidence. Shape: ()."""
-    extent_lo: Array
+    extent_lo: jax.Array
     """Longest extent (m) where structure evidence starts. Shape: ()."""
-    extent_hi: Array
+    extent_hi: jax.Array
     """Longest extent (m) of full structure evidence. Shape: ()."""
-    extent_certainty: Array
+    extent_certainty: jax.Array
     """Certainty of the structure evidence. Shape: ()."""
-    margin_full: Array
+    margin_full: jax.Array
     """Footprint clearance (m) to the boundary for full fit evidence. Shape: ()."""
-    fit_certainty: Array
+    fit_certainty: jax.Array
     """Certainty of the footprint fit. Shape: ()."""
-    cos_ee_tilt_lo: Array
+    cos_ee_tilt_lo: jax.Array
     """Cosine of effector-axis tilt against the normal with no evidence. Shape: ()."""
-    cos_ee_tilt_hi: Array
+    cos_ee_tilt_hi: jax.Array
     """Cosine of effector-axis tilt with full evidence. Shape: ()."""
-    ee_tilt_certainty: Array
+    ee_tilt_certainty: jax.Array
     """Certainty of the effector orientation evidence. Shape: ()."""
-    contact_lo: Array
+    contact_lo: jax.Array
     """Distance (m) from the plane with no contact evidence. Shape: ()."""
-    contact_hi: Array
+    contact_hi: jax.Array
     """Distance (m) from the plane with full contact evidence. Shape: ()."""
-    contact_certainty: Array
+    contact_certainty: jax.Array
     """Certainty of the contact evidence. Shape: ()."""
-    half_size: Array
+    half_size: jax.Array
     """Footprint half-sizes along the effector's x and y axes (m). Shape: (2,)."""
-    height_band: Array
+    height_band: jax.Array
     """Height above the floor: no evidence below [0], full from [1] to [2], none above [3] (m). Shape: (4,)."""
-    height_certainty: Array
+    height_certainty: jax.Array
     """Certainty of the height evidence (1 with an unbounded band: neutral). Shape: ()."""
 
 
@@ -183,7 +183,7 @@ class AffordanceParams:
             **self._height(effector),
         )
 
-    def _height(self, effector: str) -> dict[str, Array]:
+    def _height(self, effector: str) -> dict[str, jax.Array]:
         spec = self.raw.get("effectors", {}).get(effector, {})
         band = spec.get("height_band")
         if band is None:

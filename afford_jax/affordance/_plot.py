@@ -36,7 +36,7 @@ def plot_support(
         ax_3d.scatter(sc[:, 0], sc[:, 1], sc[:, 2], s=0.2, c="0.7", linewidths=0)
     if expectation is not None and len(sp):
         e = np.clip(np.asarray(expectation, dtype=np.float64).reshape(-1), 0, 1)
-        colors = np.stack([0.1 * (1 - e), 0.35 + 0.5 * e, 0.1 * (1 - e)], axis=1)
+        colors: np.ndarray | str = np.stack([0.1 * (1 - e), 0.35 + 0.5 * e, 0.1 * (1 - e)], axis=1)
     else:
         colors = "tab:green"
     order = np.argsort(sp[:, 2]) if len(sp) else slice(None)

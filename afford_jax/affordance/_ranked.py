@@ -23,7 +23,6 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
-from jax import Array
 
 from afford_jax.affordance._grid import _BIG, GridIndex, _point_of, _row_ranges, _slice_rows
 
@@ -32,17 +31,19 @@ from afford_jax.affordance._grid import _BIG, GridIndex, _point_of, _row_ranges,
 class RankedResult:
     """Support candidates per query ranked by score E + (1 - dist / radius), best first."""
 
-    idx: Array
+    idx: jax.Array
     """Point indices, -1 pad. Shape: (Q, M)."""
-    score: Array
+    score: jax.Array
     """E + (1 - dist / radius), -inf in padded slots. Shape: (Q, M)."""
-    expectation: Array
+    expectation: jax.Array
     """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
-    mask: Array
+    mask: jax.Array
     """True for real candidates. Shape: (Q, M)."""
 
 
-def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) -> Array:
+def _scores(
+    index: GridIndex, qs: jax.Array, r: jax.Array, start: jax.Array, length: jax.Array
+) -> jax.Array:
     """Score of every slot of the R rows, -inf outside the radius or past a row's end: (Q, R L)."""
     width = index.row_len
     pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
@@ -59,7 +60,7 @@ def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) 
     return jnp.where(within, e + (1.0 - d * inv_r), -jnp.inf).reshape(qs.shape[0], -1)
 
 
-def _finish(index: GridIndex, idx: Array, score: Array) -> RankedResult:
+def _finish(index: GridIndex, idx: jax.Array, score: jax.Array) -> RankedResult:
     mask = score > -jnp.inf
     idx = jnp.where(mask, idx, -1)
     n = index.expectation.shape[0]
@@ -116,7 +117,7 @@ def _top(index: GridIndex, qs, r, start, length, m: int) -> RankedResult:
 
 
 def ranked_query(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 8
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 8
 ) -> RankedResult:
     """The ``max_candidates`` best points within ``radius`` of each query by E + (1 - dist / radius).
 

@@ -27,7 +27,6 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
-from jax import Array
 
 from afford_jax.affordance._belief import conjunction, expectation, threshold_evidence
 from afford_jax.affordance._functions import (
@@ -50,13 +49,13 @@ from afford_jax.scene._primitive import Primitive
 class SampleGrid:
     """Layout of the position grids of all primitives in one flat array."""
 
-    origin: Array
+    origin: jax.Array
     """Plane coordinates (u, v) of each primitive's first grid position. Shape: (K, 2)."""
-    n_u: Array
+    n_u: jax.Array
     """Grid positions along u per primitive. Shape: (K,)."""
-    offsets: Array
+    offsets: jax.Array
     """First flat slot of each primitive; the last entry is the number of positions. Shape: (K + 1,)."""
-    spacing: Array
+    spacing: jax.Array
     """Grid step, m. Shape: ()."""
 
 
@@ -64,15 +63,15 @@ class SampleGrid:
 class SampleBeliefs:
     """Kernel output: every position slot with its best orientation's belief."""
 
-    position: Array
+    position: jax.Array
     """World position t(x) of each slot. Shape: (N, 3)."""
-    primitive: Array
+    primitive: jax.Array
     """Primitive of each slot (-1 for padding). Shape: (N,)."""
-    expectation: Array
+    expectation: jax.Array
     """max over yaw of E(Theta_Support), 0 where not a sample. Shape: (N,)."""
-    best_yaw: Array
+    best_yaw: jax.Array
     """Index of the yaw reaching that maximum. Shape: (N,)."""
-    sample: Array
+    sample: jax.Array
     """True where the slot is a sample (inside its polygon, valid primitive). Shape: (N,)."""
 
 
@@ -116,7 +115,7 @@ def make_grid(prims: PrimitiveArrays, n_real: int, spacing: float) -> tuple[Samp
 
 
 def _sample_beliefs(
-    prims: PrimitiveArrays, grid: SampleGrid, yaws: Array, params: BeliefParams, capacity: int
+    prims: PrimitiveArrays, grid: SampleGrid, yaws: jax.Array, params: BeliefParams, capacity: int
 ) -> SampleBeliefs:
     """Kernel: sample positions x yaws on all primitives and evaluate E(Theta_Support)."""
     slot = jnp.arange(capacity, dtype=jnp.int32)
@@ -156,7 +155,7 @@ def _sample_beliefs(
     )
 
 
-def _filter(beliefs: SampleBeliefs, lam: Array) -> Array:
+def _filter(beliefs: SampleBeliefs, lam: jax.Array) -> jax.Array:
     """Kernel: eq. 6's test, ``E > lam`` on samples. Shape: (N,)."""
     return beliefs.sample & (beliefs.expectation > lam)
 
@@ -197,7 +196,9 @@ def resolve_params(params: AffordanceParams | str | Path | None) -> AffordancePa
 _COMPILED: dict[tuple, Any] = {}
 
 
-def _compiled(prims: PrimitiveArrays, grid: SampleGrid, yaws: Array, bp: BeliefParams, cap: int):
+def _compiled(
+    prims: PrimitiveArrays, grid: SampleGrid, yaws: jax.Array, bp: BeliefParams, cap: int
+):
     key = (prims.vertices.shape, yaws.shape, cap)
     if key not in _COMPILED:
         _COMPILED[key] = sample_beliefs.lower(prims, grid, yaws, bp, capacity=cap).compile()
@@ -209,7 +210,7 @@ def support_affordances(
     effector: str = "hand",
     lam: float | None = None,
     params: AffordanceParams | str | Path | None = None,
-    ground_z: Sequence[float] | None = None,
+    ground_z: Sequence[float] | np.ndarray | None = None,
 ) -> SupportCloud:
     """Support affordances of ``effector`` ("hand" or "foot") on ``primitives``: the point cloud P (eq. 6).
 

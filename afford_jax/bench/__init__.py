@@ -30,7 +30,7 @@ SUITES: dict[str, str] = {
 }
 
 
-def compile_warm(fn: Callable, *args: Any) -> tuple[Callable[[], Any], float, Any]:
+def compile_warm(fn: Any, *args: Any) -> tuple[Callable[[], Any], float, Any]:
     """Compile ``fn`` (a ``jax.jit``-ed callable) for ``args`` and run it once, untimed.
 
     Returns ``(call, compile_s, out)``: ``call()`` runs the executable on ``args`` and

@@ -54,7 +54,11 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     fn = jax.jit(pipeline)
     compile_s, run_s, (keep, e) = time_jitted(fn, pa, grid, yaws, bp, lam)
     mask_samples = int(
-        np.asarray(jax.jit(lambda *a: _sample_beliefs(*a, cap).sample)(pa, grid, yaws, bp)).sum()
+        np.asarray(
+            jax.jit(lambda *a: _sample_beliefs(a[0], a[1], a[2], a[3], cap).sample)(
+                pa, grid, yaws, bp
+            )
+        ).sum()
     )
     samples = mask_samples * ap.n_yaw
 
@@ -83,8 +87,8 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     ]  # fmt: skip
 
 
-def _nearest(pts: np.ndarray, q: np.ndarray, nb: list, m: int) -> np.ndarray:
-    nb = np.asarray(nb, np.int64)
+def _nearest(pts: np.ndarray, q: np.ndarray, neighbours: list, m: int) -> np.ndarray:
+    nb = np.asarray(neighbours, np.int64)
     d = np.sum((pts[nb].astype(np.float64) - q) ** 2, axis=1)
     return nb[np.lexsort((nb, d))[:m]]
 
@@ -108,7 +112,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     # The baseline gets the faster of one worker and all cores (ours runs on all cores), from a
     # probe (after a warm-up, two calls each, alternating); then the two alternate in rounds.
     tree.query_ball_point(q, radius)  # untimed warm-up
-    probe = {1: [], -1: []}
+    probe: dict[int, list[float]] = {1: [], -1: []}
     for _ in range(2):
         for w in probe:
             t0 = time.perf_counter()

@@ -38,7 +38,6 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
-from jax import Array
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
@@ -67,15 +66,15 @@ _CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], np.int3
 class DistanceField:
     """Truncated distances from the nodes of a regular grid to the nearest scene point, per channel."""
 
-    values: Array
+    values: jax.Array
     """Distance at each node, node (i, j, k) at row (i * ny + j) * nz + k, then pad rows of trunc. Shape: (n_cells_padded, C)."""
-    origin: Array
+    origin: jax.Array
     """World position of node (0, 0, 0), metres. Shape: (3,)."""
-    inv_cell: Array
+    inv_cell: jax.Array
     """1 / cell (node spacing), 1/m. Shape: ()."""
-    dims: Array
+    dims: jax.Array
     """Nodes along x, y, z (int32, each >= 2). Shape: (3,)."""
-    trunc: Array
+    trunc: jax.Array
     """Truncation distance: every value is <= trunc, and points outside the grid read it. Shape: ()."""
 
     @property
@@ -109,7 +108,7 @@ def empty_field(channels: int = 1, *, trunc: float = 0.25, rows: int = _MIN_ROWS
     )
 
 
-def field_distance(field: DistanceField, x: Array) -> Array:
+def field_distance(field: DistanceField, x: jax.Array) -> jax.Array:
     """Distance to the scene at points ``x (..., 3)``, per channel: shape ``(..., C)``, float32.
 
     Trilinear interpolation of the node values (pure and traceable: call it inside your own
@@ -133,7 +132,7 @@ def field_distance(field: DistanceField, x: Array) -> Array:
     return out.reshape(n_chunks * LOOKUP_CHUNK, c)[:n].reshape(*batch, c)
 
 
-def _lookup(field: DistanceField, x: Array) -> Array:
+def _lookup(field: DistanceField, x: jax.Array) -> jax.Array:
     """Trilinear lookup of points ``x (Q, 3)``: (Q, C)."""
     dims = field.dims
     u = (x - field.origin) * field.inv_cell  # node units
@@ -278,10 +277,11 @@ def isolated_points(points: np.ndarray) -> np.ndarray:
         for axis in range(3):  # box sum of width 2r + 1 along each axis (<= 125: fits uint8)
             n = count.shape[axis] - 2 * r
             sl = [slice(None)] * 3
-            total = None
-            for s in range(2 * r + 1):
+            sl[axis] = slice(0, n)
+            total = count[tuple(sl)].copy()
+            for s in range(1, 2 * r + 1):
                 sl[axis] = slice(s, s + n)
-                total = count[tuple(sl)].copy() if total is None else total + count[tuple(sl)]
+                total = total + count[tuple(sl)]
             count = total
         others = count[keys[:, 0], keys[:, 1], keys[:, 2]].astype(np.int32) - 1
         return others < _OUTLIER_MIN
@@ -441,7 +441,7 @@ def _fill(values, pts, masks, origin, dims, cell, trunc) -> int:
     tree = cKDTree(upts, leafsize=32, balanced_tree=False, compact_nodes=False)
     whole = umask.all(axis=1)  # channels that hold every point of the union
     sub_trees, sub_near = {}, {}
-    for c in np.flatnonzero(~whole):
+    for c in np.flatnonzero(~whole).tolist():
         if umask[c].any():
             sub_trees[c] = cKDTree(
                 upts[umask[c]], leafsize=32, balanced_tree=False, compact_nodes=False

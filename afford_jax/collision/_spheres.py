@@ -55,6 +55,7 @@ import tempfile
 import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import Any, cast
 
 import jax
 import jax.numpy as jnp
@@ -146,9 +147,9 @@ def _resolve_mesh(filename: str, urdf_path: Path) -> Path:
             if base.name == pkg and (base / rest).is_file():
                 return base / rest
         spec = importlib.util.find_spec(pkg.replace("-", "_")) if pkg else None
-        for base in (spec.submodule_search_locations or []) if spec else []:
-            if (Path(base) / rest).is_file():
-                return Path(base) / rest
+        for location in (spec.submodule_search_locations or []) if spec else []:
+            if (Path(location) / rest).is_file():
+                return Path(location) / rest
         raise ValueError(f"URDF {urdf_path}: mesh {filename!r} not found under package {pkg!r}")
     path = Path(filename[len("file://") :] if filename.startswith("file://") else filename)
     path = path if path.is_absolute() else urdf_path.parent / path
@@ -174,6 +175,7 @@ def _collisions(urdf_path: Path, urdf_bytes: bytes) -> list[_Collision]:
             shape = None if geo is None or len(geo) == 0 else geo[0]
             if shape is None:
                 raise ValueError(f"URDF {urdf_path}: {what} has no geometry")
+            params: tuple[Any, ...]
             if shape.tag == "mesh":
                 path = _resolve_mesh(shape.get("filename", ""), urdf_path)
                 scale = _numbers(shape.get("scale"), 3, 1.0, f"{what} scale")
@@ -191,7 +193,9 @@ def _collisions(urdf_path: Path, urdf_bytes: bytes) -> list[_Collision]:
                 raise ValueError(
                     f"URDF {urdf_path}: {what} has geometry <{shape.tag}>; supported: mesh, box, cylinder, sphere"
                 )
-            if shape.tag != "mesh" and min(params) <= 0:  # placeholders (ARMAR-4: radius 0)
+            if (
+                shape.tag != "mesh" and min(cast(tuple[float, ...], params)) <= 0
+            ):  # placeholders (ARMAR-4: radius 0)
                 continue
             out.append(_Collision(name, shape.tag, params, origin))
     return out
@@ -204,6 +208,7 @@ def _geometry_mesh(col: _Collision) -> tuple[np.ndarray, np.ndarray]:
     if col.kind == "mesh":
         path, scale = col.params
         mesh = trimesh.load(str(path), force="mesh", process=True)
+        assert isinstance(mesh, trimesh.Trimesh)  # force="mesh"
         v = np.asarray(mesh.vertices, np.float64) * np.asarray(scale)
         f = np.asarray(mesh.faces, np.int64)
     else:
@@ -230,7 +235,7 @@ def _components(v: np.ndarray, f: np.ndarray):
     """
     import trimesh
 
-    out = []
+    out: list[tuple[np.ndarray | None, np.ndarray | None, np.ndarray, np.ndarray]] = []
     for part in trimesh.Trimesh(v, f, process=False).split(only_watertight=False):
         pv, pf = np.asarray(part.vertices, np.float64), np.asarray(part.faces, np.int64)
         if len(pf) == 0:

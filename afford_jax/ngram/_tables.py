@@ -192,14 +192,14 @@ def _lookup(keys: jax.Array, query: jax.Array) -> jax.Array:
     return jnp.where((keys[idx] == query) & (query >= 0), idx, -1)
 
 
-def _context_ids(tables: NgramTables, history: jax.Array) -> list[jax.Array]:
+def _context_ids(tables: NgramTables, history: jax.Array) -> list[jax.Array | None]:
     """Dense id of the context of each length j = 1..n-1 ending at the newest token, -1 if absent."""
     V = tables.vocab_size
     width = tables.order - 1
     tok = jnp.where((history >= 0) & (history < V), history, -1)
     # A position counts only if it and every newer one hold a token (-1 cuts the history).
     valid = jnp.flip(jnp.cumprod(jnp.flip(tok >= 0, axis=1), axis=1), axis=1).astype(bool)
-    ctx = [None]
+    ctx: list[jax.Array | None] = [None]
     for j in range(1, width + 1):
         start = width - j
         g = tok[:, start]
@@ -224,6 +224,7 @@ def _score_words(tables: NgramTables, history: jax.Array, words: jax.Array | Non
     score = jnp.broadcast_to(uni, (history.shape[0], uni.shape[0]))
     for k in range(2, tables.order + 1):
         c = ctx[k - 1]
+        assert c is not None  # only ctx[0] (the empty context) is None
         ctx_bow = tables.unigram_bow if k == 2 else tables.bow[k - 3]
         c_bow = jnp.where(c >= 0, ctx_bow[jnp.maximum(c, 0)], 0.0)
         if tables.dense[k - 2]:

@@ -66,7 +66,7 @@ def count_ngrams(sentences: Sequence[Sequence[str]], order: int) -> list[Counter
     """Counts of every k-gram (k = 1..order) of the ``<s>``/``</s>``-padded sentences."""
     if not isinstance(order, int) or isinstance(order, bool) or order < 1:
         raise ValueError(f"n-gram order must be an integer >= 1, got {order!r}")
-    counts = [Counter() for _ in range(order)]
+    counts: list[Counter[tuple[str, ...]]] = [Counter() for _ in range(order)]
     for sent in _check_sentences(sentences):
         padded = (BOS, *sent, EOS)
         for k in range(1, order + 1):

@@ -9,7 +9,7 @@ from afford_jax.planner._api import (
     scenario_environment,
 )
 from afford_jax.planner._params import PlannerParams
-from afford_jax.planner._plan import SCHEMA, Plan, PlanPose, Task, load_plan
+from afford_jax.planner._plan import SCHEMA, Plan, PlanJSON, PlanPose, Task, load_plan
 from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
 from afford_jax.planner._reference import ReferencePlanner
 from afford_jax.planner._search import compile_count, plan_path
@@ -19,6 +19,7 @@ __all__ = [
     "SCHEMA",
     "Environment",
     "Plan",
+    "PlanJSON",
     "PlanPose",
     "PlannerParams",
     "PoseModel",

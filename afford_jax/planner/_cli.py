@@ -32,7 +32,9 @@ def _check_inputs(args: argparse.Namespace) -> None:
         raise BadInput(f"--start must be two finite numbers X Y, got {args.start}")
     if args.up is not None:
         if not args.cloud:
-            raise BadInput("--up applies to --cloud (a scenario's capture is levelled from its floor)")
+            raise BadInput(
+                "--up applies to --cloud (a scenario's capture is levelled from its floor)"
+            )
         if not all(math.isfinite(v) for v in args.up) or args.up[2] <= 0:
             raise BadInput(f"--up must be three finite numbers X Y Z with Z > 0, got {args.up}")
     if not math.isfinite(args.heading):

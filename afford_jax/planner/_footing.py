@@ -72,7 +72,9 @@ def foot_probe(model) -> tuple[np.ndarray, np.ndarray]:
     return derived(model, "foot_probe", build)
 
 
-def foot_clear(env, offsets: np.ndarray, radius: np.ndarray, heading: float, margin: float) -> np.ndarray:
+def foot_clear(
+    env, offsets: np.ndarray, radius: np.ndarray, heading: float, margin: float
+) -> np.ndarray:
     """Which foot support points the feet's spheres (``offsets`` turned to ``heading``) clear
     the off-support points at by ``margin``. Shape: (N,)."""
     from afford_jax.collision import field_distances

@@ -79,43 +79,49 @@ class KernelData:
 
 @jdc.pytree_dataclass
 class Validation:
-    """Result of validating a batch of placed configuration poses (Algorithm 3)."""
+    """Result of validating a batch of placed configuration poses (Algorithm 3).
 
-    valid: jax.Array
+    JAX arrays from the kernel, numpy arrays after :func:`unpack` on the host.
+    """
+
+    valid: jax.Array | np.ndarray
     """Every contact end effector found a reachable support and the body is clear. Shape: (B,)."""
-    collides: jax.Array
+    collides: jax.Array | np.ndarray
     """Support and IK passed but the body collides (the reason the pose is not valid). Shape: (B,)."""
-    clearance: jax.Array
+    clearance: jax.Array | np.ndarray
     """Smallest distance of the body (contacts apart) to the scene, metres; +inf unchecked. Shape: (B,)."""
-    nearest: jax.Array
+    nearest: jax.Array | np.ndarray
     """Sphere that has ``clearance`` (-1 unchecked). Shape: (B,)."""
-    worst: jax.Array
+    worst: jax.Array | np.ndarray
     """Sphere that fails the collision test by the most (-1 unchecked). Shape: (B,)."""
-    q: jax.Array
+    q: jax.Array | np.ndarray
     """Joint vector refined by IK. Shape: (B, n_q)."""
-    contact: jax.Array
+    contact: jax.Array | np.ndarray
     """Support point used by each end effector (NaN where not in contact). Shape: (B, 4, 3)."""
-    belief: jax.Array
+    belief: jax.Array | np.ndarray
     """E(Theta_Support) of the used support point (0 where not in contact). Shape: (B, 4)."""
-    root: jax.Array
+    root: jax.Array | np.ndarray
     """Root pose (x, y, z, qw, qx, qy, qz). Shape: (B, 7)."""
 
 
 @jdc.pytree_dataclass
 class Expansion:
-    """Successors of a frontier of K paths, S slots each."""
+    """Successors of a frontier of K paths, S slots each.
 
-    pose: jax.Array
+    JAX arrays from the kernel, numpy arrays after :func:`unpack` on the host.
+    """
+
+    pose: jax.Array | np.ndarray
     """Successor pose id (-1 in empty slots). Shape: (K, S)."""
-    checked: jax.Array
+    checked: jax.Array | np.ndarray
     """Slot reached VALIDATEPOSE (counted as a validation). Shape: (K, S)."""
-    valid: jax.Array
+    valid: jax.Array | np.ndarray
     """Successor is valid (contact-duration rule and VALIDATEPOSE pass). Shape: (K, S)."""
-    step_logp: jax.Array
+    step_logp: jax.Array | np.ndarray
     """log10 P(pose | path history). Shape: (K, S)."""
-    distance: jax.Array
+    distance: jax.Array | np.ndarray
     """Travelled distance after the successor. Shape: (K, S)."""
-    hand_run: jax.Array
+    hand_run: jax.Array | np.ndarray
     """Consecutive poses with LH / RH contact after the successor. Shape: (K, S, 2)."""
     validation: Validation
     """Refined joints, contacts and beliefs, with batch shape (K * S,)."""

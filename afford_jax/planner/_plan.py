@@ -1,4 +1,9 @@
-"""The task, the plan and its JSON form (schema ``afford_jax.plan/1``)."""
+"""The task, the plan and its JSON form (schema ``afford_jax.plan/1``).
+
+:meth:`Plan.save` writes :meth:`Plan.to_json`, a :class:`PlanJSON`; :func:`load_plan` reads
+one back, checked, as the same typed dict (the pose model and the parameters objects stay
+behind: the file names the robot and holds the parameters' values).
+"""
 
 from __future__ import annotations
 
@@ -6,9 +11,13 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypedDict, cast
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from afford_jax.planner._params import PlannerParams
+    from afford_jax.planner._problem import PoseModel
 
 SCHEMA = "afford_jax.plan/1"
 
@@ -29,6 +38,61 @@ class Task:
         return np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
 
 
+class ContactJSON(TypedDict):
+    position: list[float]
+    """Support point, world frame, metres."""
+    belief: float
+    """E(Theta_Support) of the support point."""
+
+
+class PoseJSON(TypedDict):
+    """One pose of a plan (:meth:`PlanPose.to_json`)."""
+
+    name: str
+    support: list[str]
+    distance: float
+    root: list[float]
+    joints: list[float]
+    contacts: dict[str, ContactJSON]
+    clearance: float | None
+    clearance_link: str | None
+
+
+class EffectorJSON(TypedDict):
+    link: str
+    offset: list[float]
+
+
+class RobotJSON(TypedDict):
+    name: str
+    urdf: str
+    root_link: str
+    joint_names: list[str]
+    end_effectors: dict[str, EffectorJSON]
+
+
+class _PlanJSONFields(TypedDict):
+    schema: str
+    robot: RobotJSON
+    scene: str
+    start: list[float]
+    direction: list[float]
+    distance_m: float
+    params: dict[str, Any]
+    found: bool
+    reason: str | None
+    log10_prob: float | None
+    poses: list[PoseJSON]
+    stats: dict[str, Any]
+
+
+class PlanJSON(_PlanJSONFields, total=False):
+    """A plan file's content (schema ``afford_jax.plan/1``): :meth:`Plan.to_json`, :func:`load_plan`."""
+
+    scene_source: dict[str, Any]
+    """What ``afford-jax show`` needs to redraw the planned scene (only when known)."""
+
+
 @dataclass
 class PlanPose:
     name: str
@@ -44,7 +108,7 @@ class PlanPose:
     clearance_link: str | None = None
     """Link of the sphere that has ``clearance``."""
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> PoseJSON:
         return {
             "name": self.name,
             "support": self.support,
@@ -61,16 +125,18 @@ class PlanPose:
 
 @dataclass
 class Plan:
+    """A planned pose sequence (or why there is none) with the model and parameters that made it."""
+
     task: Task
     env_name: str
-    model: Any = field(repr=False)
-    params: Any = field(repr=False)
+    model: PoseModel = field(repr=False)
+    params: PlannerParams = field(repr=False)
     found: bool = False
     reason: str | None = None
     log10_prob: float | None = None
     poses: list[PlanPose] = field(default_factory=list)
-    stats: dict = field(default_factory=dict)
-    scene_source: dict | None = None
+    stats: dict[str, Any] = field(default_factory=dict)
+    scene_source: dict[str, Any] | None = None
     """What ``afford-jax show`` needs to redraw the planned scene (afford_jax.planner._source)."""
 
     @property
@@ -82,9 +148,9 @@ class Plan:
         """Number of hand contacts (LH or RH) over all poses of the plan."""
         return sum(ee in ("LH", "RH") for p in self.poses for ee in p.contacts)
 
-    def to_json(self) -> dict[str, Any]:
+    def to_json(self) -> PlanJSON:
         robot = self.model.robot
-        return {
+        out: PlanJSON = {
             "schema": SCHEMA,
             "robot": {
                 "name": robot.name,
@@ -100,7 +166,6 @@ class Plan:
                 },
             },
             "scene": self.env_name,
-            **({"scene_source": self.scene_source} if self.scene_source is not None else {}),
             "start": np.asarray(self.task.start, float).tolist(),
             "direction": self.task.direction.tolist(),
             "distance_m": float(self.task.distance),
@@ -114,6 +179,9 @@ class Plan:
                 for k, v in self.stats.items()
             },
         }
+        if self.scene_source is not None:
+            out["scene_source"] = self.scene_source
+        return out
 
     def save(self, path: str | Path) -> None:
         """Write the plan JSON; atomically (a temporary file renamed over ``path``)."""
@@ -133,8 +201,8 @@ def _jsonable(v):
     raise TypeError(f"not JSON serialisable: {type(v)}")
 
 
-def load_plan(path: str | Path) -> dict[str, Any]:
-    """Read a plan JSON and check its schema."""
+def load_plan(path: str | Path) -> PlanJSON:
+    """Read a plan file written by :meth:`Plan.save` and check its schema and main fields."""
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as e:
@@ -150,4 +218,4 @@ def load_plan(path: str | Path) -> dict[str, Any]:
         raise ValueError(f"{path}: the plan has no field {', '.join(map(repr, missing))}")
     if not isinstance(data["poses"], list) or not all(isinstance(p, dict) for p in data["poses"]):
         raise ValueError(f"{path}: field 'poses' must be a list of poses")
-    return data
+    return cast(PlanJSON, data)

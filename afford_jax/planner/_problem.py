@@ -78,8 +78,11 @@ class Environment:
         """The walkable region under ``start_xy`` as the kernel's height map (cached per start)."""
         from afford_jax._identity_cache import derived
 
+        layers = self.terrain
+        if layers is None:
+            raise ValueError("this environment has no terrain model (perceive builds one)")
         key = ("task_terrain", float(start_xy[0]), float(start_xy[1]))
-        return derived(self, key, lambda: task_terrain(self.terrain, np.asarray(start_xy, float)))
+        return derived(self, key, lambda: task_terrain(layers, np.asarray(start_xy, float)))
 
 
 def perceive(
@@ -215,7 +218,9 @@ def _level(points: np.ndarray, prims: list[Primitive], up, pivot_xy):
         return points, None, {**stats, "levelled": False}
     # Pivot on the floor: under the path start when given, so the start stays where it is.
     cos_h = np.cos(np.radians(15.0))
-    floors = [p for p in prims if abs(float(np.asarray(p.normal) @ lv.up)) >= cos_h and p.area >= 1.0]
+    floors = [
+        p for p in prims if abs(float(np.asarray(p.normal) @ lv.up)) >= cos_h and p.area >= 1.0
+    ]
     floor = min(floors, key=lambda p: float(p.centroid @ lv.up)) if floors else None
     c = floor.centroid if floor is not None else points.mean(axis=0)
     if pivot_xy is not None:

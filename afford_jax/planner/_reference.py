@@ -27,6 +27,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from afford_jax import _quat
+from afford_jax.affordance import SupportCloud
 from afford_jax.collision import field_distances, reference_clearance
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import TUCK
@@ -59,7 +60,7 @@ class ReferencePlanner:
     def __init__(self, env: Environment, model: PoseModel, params: PlannerParams | None = None):
         self.env, self.model, self.params = env, model, params or PlannerParams()
         self.trees = {"hand": cKDTree(env.hand.points), "foot": cKDTree(env.foot.points)}
-        self.clouds = {"hand": env.hand, "foot": env.foot}
+        self.clouds: dict[str, SupportCloud | _Cloud] = {"hand": env.hand, "foot": env.foot}
         self.names = model.names
         self.trans = np.asarray(model.translation.table, np.float32)
         self.validations = 0

@@ -345,8 +345,8 @@ def plan_path(
         stats["host_ms_per_iter"] = 1e3 * host_s / max(stats["iterations"], 1)
         stats["validations_per_s"] = stats["validations"] / kernel_s if kernel_s > 0 else 0.0
         stats["collision_links"] = progress.by_link(data.spheres)
-        poses = _trace(nodes, node, model, data.spheres) if node is not None else []
-        logp = nodes.logp[node] if node is not None else None
+        poses = _trace(nodes, node, model, data.spheres) if nodes and node is not None else []
+        logp = nodes.logp[node] if nodes and node is not None else None
         if not found and nodes is not None and reason is not None:
             reason = progress.explain(reason, env, model, data.spheres, task)
         return Plan(
@@ -563,7 +563,8 @@ def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tu
 def _expand(exe, data: KernelData, arrays: tuple, traced: tuple, width: int):
     """One kernel call's :class:`Expansion` (numpy arrays)."""
     # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
-    return unpack(*(np.asarray(a) for a in exe(data, *arrays, *traced)), width)
+    ints, floats = (np.asarray(a) for a in exe(data, *arrays, *traced))
+    return unpack(ints, floats, width)
 
 
 def _nearest_support(points: np.ndarray, start: np.ndarray) -> str:
@@ -602,12 +603,14 @@ def _trace(nodes: _Nodes, node: int, model: PoseModel, spheres) -> list[PlanPose
     for nid in reversed(chain):
         pose = nodes.pose[nid]
         support = [ee for e, ee in enumerate(EE_NAMES) if model.vocab.support[pose, e]]
+        contact, belief, clearance = nodes.contact[nid], nodes.belief[nid], nodes.clearance[nid]
+        assert contact is not None and belief is not None and clearance is not None  # not node 0
         contacts = {
-            ee: (nodes.contact[nid][e].tolist(), float(nodes.belief[nid][e]))
+            ee: (contact[e].tolist(), float(belief[e]))
             for e, ee in enumerate(EE_NAMES)
             if model.vocab.support[pose, e]
         }
-        clear, sphere = nodes.clearance[nid]
+        clear, sphere = clearance
         out.append(
             PlanPose(
                 name=model.names[pose],

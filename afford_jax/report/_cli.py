@@ -30,13 +30,13 @@ def main(args: argparse.Namespace) -> int:
             raise BadInput(f"--distances: {d.strip()!r} is not a number") from None
         if not (math.isfinite(distances[-1]) and distances[-1] > 0):
             raise BadInput(f"--distances: {d.strip()!r} is not a positive number of metres")
-    distances = list(dict.fromkeys(distances)) or None
+    unique = list(dict.fromkeys(distances)) or None
     if args.out is not None and Path(args.out).exists() and not Path(args.out).is_dir():
         raise BadInput(
             f"--out {args.out!r} is a file; table1 writes a folder (table1.md, table1.csv)"
         )
     rows = table1(
-        scenarios, distances, PlannerParams(frontier=args.frontier), seed=args.seed, progress=True
+        scenarios, unique, PlannerParams(frontier=args.frontier), seed=args.seed, progress=True
     )
     print(to_markdown(rows))
     if args.out:

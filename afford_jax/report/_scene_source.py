@@ -10,13 +10,17 @@ plan without the record (written before it existed) names a shipped scenario or 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from afford_jax._errors import BadInput
 
+if TYPE_CHECKING:
+    from afford_jax.planner._plan import PlanJSON
 
-def check_scene(data: dict, plan_path: str | Path | None = None) -> list[str]:
+
+def check_scene(data: PlanJSON, plan_path: str | Path | None = None) -> list[str]:
     """Check that the plan's scene can be drawn; returns notes for the user.
 
     May complete ``data["scene_source"]`` (an absolute cloud path for an older plan).
@@ -79,7 +83,7 @@ def check_scene(data: dict, plan_path: str | Path | None = None) -> list[str]:
     return notes
 
 
-def scene_points(data: dict, seed: int = 0) -> tuple[np.ndarray, int]:
+def scene_points(data: PlanJSON, seed: int = 0) -> tuple[np.ndarray, int]:
     """The scene cloud of a plan and the seed it was perceived with (see :func:`check_scene`)."""
     from afford_jax.scene import capture, load_cloud, load_scenario, parse_scenario
 

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from afford_jax.planner._plan import load_plan
+from afford_jax.planner._plan import PlanJSON, PoseJSON, load_plan
 from afford_jax.robot import Robot
 
 LOW_CLEARANCE = 0.05
@@ -36,7 +36,7 @@ _UNKNOWN_COLOUR = "#808080"
 _ICOSPHERE_SUBDIVISIONS = 1  # 80 triangles per sphere in the HTML view
 
 
-def _selected(poses: list[dict], every: int) -> list[int]:
+def _selected(poses: list[PoseJSON], every: int) -> list[int]:
     """Indices of the drawn poses: every ``every``-th, the last, and the least clear one."""
     if not poses:
         return []
@@ -47,7 +47,7 @@ def _selected(poses: list[dict], every: int) -> list[int]:
     return sorted(keep)
 
 
-def _clearance(pose: dict) -> tuple[float, str | None]:
+def _clearance(pose: PoseJSON) -> tuple[float, str | None]:
     """``(clearance in m or nan, closest link or None)`` of one plan pose (older plans: nan)."""
     value = pose.get("clearance")
     try:
@@ -71,7 +71,7 @@ def clearance_colour(clearance: float) -> str:
 class _Drawn:
     """The drawn poses of a plan: link transforms, skeleton, contacts and clearances."""
 
-    def __init__(self, data: dict, every: int):
+    def __init__(self, data: PlanJSON, every: int):
         self.robot = Robot.load(data["robot"]["name"])
         poses = data["poses"]
         self.index = _selected(poses, every)
@@ -112,7 +112,7 @@ class _Drawn:
         return centres, np.asarray(s.radius, np.float64)
 
 
-def clearance_summary(data: dict) -> str:
+def clearance_summary(data: PlanJSON) -> str:
     """One line on the plan's recorded clearances (the smallest, and how many poses are low)."""
     rec = [_clearance(p) for p in data["poses"]]
     known = [(c, link, i) for i, (c, link) in enumerate(rec) if math.isfinite(c)]
@@ -128,7 +128,7 @@ def clearance_summary(data: dict) -> str:
     return line
 
 
-def _scene(data: dict, seed: int):
+def _scene(data: PlanJSON, seed: int):
     """Scene cloud and support points of the plan's scene (a scenario name or a cloud file)."""
     from afford_jax.planner import perceive
     from afford_jax.report._scene_source import scene_points
@@ -139,7 +139,7 @@ def _scene(data: dict, seed: int):
 
 
 def plot_plan(
-    plan: str | Path | dict,
+    plan: str | Path | PlanJSON,
     path: str | Path | None = None,
     every: int = 3,
     seed: int = 0,
@@ -212,7 +212,7 @@ def plot_plan(
             shrink=0.6,
             label="clearance [m]",
         )
-        bar.set_ticks(0.5 * (np.asarray(bounds[1:]) + bounds[:-1]), labels=_BIN_LABELS)
+        bar.set_ticks(list(0.5 * (np.asarray(bounds[1:]) + bounds[:-1])), labels=_BIN_LABELS)
     fig.suptitle(clearance_summary(data), fontsize=10)
     if path is not None:
         fig.savefig(path, dpi=120)
@@ -290,7 +290,7 @@ def _add_mesh(fig, v: np.ndarray, f: np.ndarray, **style) -> None:
 
 
 def interactive_plan(
-    plan: str | Path | dict,
+    plan: str | Path | PlanJSON,
     every: int = 3,
     seed: int = 0,
     max_cloud: int = 40_000,

@@ -14,6 +14,8 @@ static length ``L`` (the limb joints). Padded slots point at link -1 / joint
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax_dataclasses as jdc
 import numpy as np
 
@@ -80,7 +82,7 @@ class RobotArrays:
 
     def astype(self, dtype) -> RobotArrays:
         """The same arrays with floating fields cast to ``dtype`` (float32 or float64)."""
-        cast = {
+        cast: dict[str, Any] = {
             f: np.asarray(getattr(self, f), dtype=dtype)
             for f in (
                 "origin",
@@ -186,7 +188,7 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
         spec = profile.end_effectors[ee]
         path = list(reversed(ancestors(index[spec.link])[:-1]))
         on_path = {links[i]: i for i in path if jtype[i] != FIXED and qidx[i] < n_q}
-        by_joint = {tree.parent_joint[i].name: i for i in on_path.values()}
+        by_joint = {j.name: i for i in on_path.values() if (j := tree.parent_joint[i]) is not None}
         off = [n for n in spec.chain if n not in by_joint]
         if off:
             raise ValueError(

@@ -19,7 +19,7 @@ from afford_jax.robot._fk import padded_q
 from afford_jax.robot._transforms import compose, cross, joint_motion, mv, pose_to_rt
 
 
-def _segments_of(arrays: RobotArrays, q0_bl: jnp.ndarray, e: int):
+def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
     """Segments of end effector ``e`` (static) for every lane: (3, 3, L+1, B), (3, L+1, B)."""
     b, L = q0_bl.shape[1], arrays.chain_q.shape[1]
     dt = arrays.origin.dtype
@@ -51,7 +51,7 @@ def _segments_of(arrays: RobotArrays, q0_bl: jnp.ndarray, e: int):
     return jnp.stack(gs_r, axis=2), jnp.stack(gs_t, axis=1)
 
 
-def chain_segments(arrays: RobotArrays, q0_bl: jnp.ndarray, ee: jnp.ndarray):
+def chain_segments(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
     """Constant segments of each lane's chain, root-link frame: (3, 3, L+1, B), (3, L+1, B).
 
     Each of the four limbs is built with static structure for every lane and the
@@ -73,7 +73,7 @@ def chain_segments(arrays: RobotArrays, q0_bl: jnp.ndarray, ee: jnp.ndarray):
     return acc
 
 
-def chain_state(arrays: RobotArrays, q0_bl: jnp.ndarray, ee: jnp.ndarray):
+def chain_state(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
     """Per-lane chain tables, batch-last: ``qc``, axis (3, L, B), type, lower, upper (padding 0)."""
     qc = jnp.take_along_axis(padded_q(q0_bl), arrays.chain_q[ee].T, axis=0)  # (L, B)
     axis = jnp.transpose(arrays.chain_axis[ee], (2, 1, 0))

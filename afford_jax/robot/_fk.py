@@ -28,6 +28,7 @@ the newer fusion emitters produce code 2-4x slower.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -39,12 +40,12 @@ from afford_jax.robot._transforms import sincos
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
 
 
-def padded_q(q_bl: jnp.ndarray) -> jnp.ndarray:
+def padded_q(q_bl: jax.Array) -> jax.Array:
     """``q`` batch-last ``(n_q, B)`` with a zero row appended, so index n_q reads 0."""
     return jnp.concatenate([q_bl, jnp.zeros_like(q_bl[:1])], axis=0)
 
 
-def _skew(a: jnp.ndarray) -> jnp.ndarray:
+def _skew(a: jax.Array) -> jax.Array:
     """Cross-product matrices of ``(n, 3)`` vectors. Shape: (n, 3, 3)."""
     z = jnp.zeros_like(a[:, 0])
     x, y, w = a[:, 0], a[:, 1], a[:, 2]
@@ -86,7 +87,7 @@ def _block(b: int) -> tuple[int, int, int]:
     return bi, bp // bi, bp
 
 
-def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None):
+def _levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
     """World 3x4 transforms, one ``(bo, n, 3, 4, bi)`` array per depth level (base first).
 
     ``q (bp, n_q)`` and ``root (bp, 7)`` with ``bp`` a multiple of the block;
@@ -147,7 +148,7 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
     return outs, where
 
 
-def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
+def _pad_batch(q: jax.Array, root: jax.Array):
     b = q.shape[0]
     _, _, bp = _block(b)
     if bp != b:
@@ -156,7 +157,7 @@ def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
     return q, root
 
 
-def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _fk_links_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> jax.Array:
     b, n = q.shape[0], arrays.n_links
     if b == 0:
         return jnp.zeros((0, n, 4, 4), q.dtype)
@@ -174,7 +175,7 @@ def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jn
 _fk_links = KernelJit(_fk_links_impl)
 
 
-def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
+def fk_links(arrays: RobotArrays, q, root) -> jax.Array:
     """World transforms of all links for ``q (B, n_q)`` and root poses ``root (B, 7)``. Shape: (B, n_links, 4, 4).
 
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
@@ -183,7 +184,7 @@ def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
     return _fk_links(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
 
 
-def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _contact_points_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> jax.Array:
     b = q.shape[0]
     if b == 0:
         return jnp.zeros((0, len(arrays.paths), 3), q.dtype)
@@ -206,7 +207,7 @@ def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray)
 _contact_points = KernelJit(_contact_points_impl)
 
 
-def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
+def contact_points(arrays: RobotArrays, q, root) -> jax.Array:
     """World contact points of the end effectors (EE_NAMES order) for ``q (B, n_q)``, ``root (B, 7)``. Shape: (B, 4, 3).
 
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.

@@ -22,6 +22,8 @@ Explicit leading batch axis ``B``.
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
@@ -36,13 +38,16 @@ from afford_jax.robot._transforms import cross, mm, mtv, mv, pose_to_rt, safe_no
 
 @jdc.pytree_dataclass
 class IKResult:
-    """Solutions of a batch of IK problems."""
+    """Solutions of a batch of IK problems.
 
-    q: jnp.ndarray
+    JAX arrays from :func:`solve_ik`, numpy arrays from the host wrapper ``Robot.ik``.
+    """
+
+    q: jax.Array | np.ndarray
     """Full configuration: q0 with the limb joints replaced by the solution. Shape: (B, n_q)."""
-    err: jnp.ndarray
+    err: jax.Array | np.ndarray
     """Final contact-point position error in metres (inf for non-finite targets). Shape: (B,)."""
-    converged: jnp.ndarray
+    converged: jax.Array | np.ndarray
     """Whether err <= tol. Shape: (B,)."""
 
 
@@ -99,7 +104,7 @@ class _Tables:
         )
 
 
-def _solve3(a: jnp.ndarray, e: jnp.ndarray) -> jnp.ndarray:
+def _solve3(a: jax.Array, e: jax.Array) -> jax.Array:
     """Solve ``a x = e`` for symmetric positive-definite ``a (3, 3, B)`` by the adjugate; ``x (3, B)``."""
     a00, a01, a02, a11, a12, a22 = a[0, 0], a[0, 1], a[0, 2], a[1, 1], a[1, 2], a[2, 2]
     c00 = a11 * a22 - a12 * a12
@@ -381,8 +386,12 @@ class _Slots:
 
     def take(self, rows: jax.Array) -> _Slots:
         """Slots ``rows (C',)`` of this queue, as a queue of C' slots."""
-        rest = jax.tree.map(lambda a: a[rows], jdc.replace(self, tables=None))
-        return jdc.replace(rest, tables=self.tables.take(rows))
+        rest = {
+            f.name: getattr(self, f.name)[rows]
+            for f in dataclasses.fields(self)
+            if f.name != "tables"
+        }
+        return _Slots(tables=self.tables.take(rows), **rest)
 
 
 def _solve_queue(
@@ -679,10 +688,10 @@ def solve_limb_chains(
 
 def _solve_ik_impl(
     arrays: RobotArrays,
-    q0: jnp.ndarray,
-    ee: jnp.ndarray,
-    target: jnp.ndarray,
-    root: jnp.ndarray,
+    q0: jax.Array,
+    ee: jax.Array,
+    target: jax.Array,
+    root: jax.Array,
     tol,
     damping,
     max_step,

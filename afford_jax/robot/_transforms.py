@@ -9,6 +9,9 @@ vectorises over an axis of length 3 and runs tens of times slower).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -16,21 +19,26 @@ import numpy as np
 from afford_jax import _quat
 
 
-def mm(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+def _total(terms: Iterable[jax.Array]) -> jax.Array:
+    """``sum(terms)`` (from 0, as the kernels were traced), typed as an array."""
+    return cast(jax.Array, sum(terms))
+
+
+def mm(a: jax.Array, b: jax.Array) -> jax.Array:
     """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
     # Unrolled over k: XLA CPU (jaxlib 0.10.2) miscompiles sum(a[:, :, None] * b[None], 1)
     # once the batch exceeds ~10k elements (wrong values, no error).
-    return sum(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
+    return _total(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
 
 
-def mv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+def mv(a: jax.Array, v: jax.Array) -> jax.Array:
     """Matrix-vector product ``(n, k, *batch) x (k, *batch) -> (n, *batch)``."""
-    return sum(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
+    return _total(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
 
 
-def mtv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+def mtv(a: jax.Array, v: jax.Array) -> jax.Array:
     """Transposed matrix-vector product ``aᵀ v``: ``(k, n, *batch) x (k, *batch) -> (n, *batch)``."""
-    return sum(a[k] * v[k : k + 1] for k in range(a.shape[0]))
+    return _total(a[k] * v[k : k + 1] for k in range(a.shape[0]))
 
 
 def compose(ra, ta, rb, tb):
@@ -49,7 +57,7 @@ _REDUCE_MAX = 8192.0
 
 
 @jax.custom_jvp
-def sincos(x: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(sin x, cos x)``; in float32 from polynomials that XLA CPU vectorises.
 
     XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
@@ -86,14 +94,14 @@ def _sincos_jvp(primals, tangents):
     return (s, c), (c * dx, -s * dx)
 
 
-def cross(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+def cross(a: jax.Array, b: jax.Array) -> jax.Array:
     """Cross product of ``(3, *batch)`` vectors."""
     return jnp.stack(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
 
 
-def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
+def rotation_about(axis: jax.Array, angle: jax.Array) -> jax.Array:
     """Rodrigues: rotation by ``angle (*batch)`` about the unit ``axis (3, *batch)``. Shape: (3, 3, *batch)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     x, y, z = axis[0], axis[1], axis[2]
@@ -107,19 +115,19 @@ def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
     )
 
 
-def joint_motion(jtype: jnp.ndarray, axis: jnp.ndarray, value: jnp.ndarray):
+def joint_motion(jtype: jax.Array, axis: jax.Array, value: jax.Array):
     """(R, t) of a joint's motion: rotation (type 1) or translation (type 2) by ``value``; identity for 0."""
     angle = jnp.where(jtype == 1, value, 0.0)
     shift = jnp.where(jtype == 2, value, 0.0)
     return rotation_about(axis, angle), axis * shift[None]
 
 
-def pose_to_rt(pose_bl: jnp.ndarray):
+def pose_to_rt(pose_bl: jax.Array):
     """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
     return _quat.to_matrix_bl(pose_bl[3:7]), pose_bl[:3]
 
 
-def safe_norm(v: jnp.ndarray) -> jnp.ndarray:
+def safe_norm(v: jax.Array) -> jax.Array:
     """Euclidean norm over the first axis with a finite gradient at 0."""
     n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     pos = n2 > 0

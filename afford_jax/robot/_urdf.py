@@ -86,7 +86,9 @@ def _parse_joint(el: ET.Element) -> UrdfJoint:
             f"URDF: joint {name!r} has unknown type {kind!r}; supported: {sorted(_TYPES)}"
         )
     parent, child = el.find("parent"), el.find("child")
-    if parent is None or child is None or not parent.get("link") or not child.get("link"):
+    parent_link = parent.get("link", "") if parent is not None else ""
+    child_link = child.get("link", "") if child is not None else ""
+    if not parent_link or not child_link:
         raise ValueError(f"URDF: joint {name!r} needs <parent link=..> and <child link=..>")
     org = el.find("origin")
     xyz = _floats(None if org is None else org.get("xyz"), 3, 0.0, f"joint {name!r} origin xyz")
@@ -121,9 +123,7 @@ def _parse_joint(el: ET.Element) -> UrdfJoint:
             float(_floats(mim.get("multiplier"), 1, 1.0, f"joint {name!r} mimic multiplier")[0]),
             float(_floats(mim.get("offset"), 1, 0.0, f"joint {name!r} mimic offset")[0]),
         )
-    return UrdfJoint(
-        name, type_code, parent.get("link"), child.get("link"), origin, axis, lower, upper, mimic
-    )
+    return UrdfJoint(name, type_code, parent_link, child_link, origin, axis, lower, upper, mimic)
 
 
 def parse_urdf(source: str | Path | bytes) -> UrdfTree:
@@ -145,7 +145,7 @@ def parse_urdf(source: str | Path | bytes) -> UrdfTree:
         raise ValueError(f"URDF {where} does not parse as XML: {exc}") from exc
     if root.tag != "robot":
         raise ValueError(f"URDF {where}: top element is <{root.tag}>, expected <robot>")
-    link_names = [el.get("name") for el in root.findall("link")]
+    link_names = [el.get("name", "") for el in root.findall("link")]
     if not link_names or any(not n for n in link_names):
         raise ValueError(f"URDF {where}: no links, or a <link> without a name")
     if len(set(link_names)) != len(link_names):

@@ -85,9 +85,7 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
             along = (c - start) @ d
             lat = (c - start) @ left
             foot = start + d * along  # the point's foot on the path line
-            eye = np.array(
-                [foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)]
-            )
+            eye = np.array([foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)])
             yaw = h + (90.0 if lat >= 0 else -90.0)
             dz = eye[2] - (base + t.height)
             pitch = math.degrees(math.atan2(dz, max(abs(lat), 1e-3)))
@@ -119,7 +117,7 @@ def _hallway_span(scenario: Scenario, margin: float) -> tuple[float, float] | No
     return (lo, hi) if lo <= hi else None
 
 
-def _rays(view: View, s: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
+def _rays(view: View, s: SensorConfig) -> np.ndarray:
     """Unit ray directions of one view in the world frame, row-major pixels. Shape: (H*W, 3)."""
     fx = (s.width / 2) / math.tan(math.radians(s.fov_deg[0]) / 2)
     fy = (s.height / 2) / math.tan(math.radians(s.fov_deg[1]) / 2)
@@ -135,8 +133,9 @@ def _raycasting_scene(scenario: Scenario) -> o3d.t.geometry.RaycastingScene:
     mesh = build_scene_mesh(scenario)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(
-        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
-        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+        # open3d's stubs list no numpy overload of Tensor(); it takes numpy arrays.
+        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),  # type: ignore[call-overload]
+        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),  # type: ignore[call-overload]
     )
     return scene
 
@@ -164,7 +163,7 @@ def capture_views(
         rays = np.concatenate([np.broadcast_to(view.origin, dirs.shape), dirs], 1).astype(
             np.float32
         )
-        ans = scene.cast_rays(o3d.core.Tensor(rays))
+        ans = scene.cast_rays(o3d.core.Tensor(rays))  # type: ignore[call-overload]
         t = ans["t_hit"].numpy().astype(np.float64)
         n = ans["primitive_normals"].numpy().astype(np.float64)
         # Draw all random numbers for every pixel so the stream does not depend on hits.

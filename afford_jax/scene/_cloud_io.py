@@ -144,7 +144,8 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[tuple[str, int, list
     if m is None:
         raise BadInput(f"PLY file {str(path)!r} has no complete header (no end_header line)")
     lines = data[: m.start()].decode("ascii", "replace").splitlines()
-    fmt, elements = None, []
+    fmt: str | None = None
+    elements: list[tuple[str, int, list[tuple[str, str, str, str | None]]]] = []
     for k, line in enumerate(lines[1:], start=2):
         words = line.split()
         if not words or words[0] in ("comment", "obj_info"):
@@ -157,6 +158,7 @@ def _ply_header(path: Path, data: bytes) -> tuple[str, list[tuple[str, int, list
             elif words[0] == "property":
                 if not elements:
                     raise ValueError("property before any element")
+                props: tuple[str, str, str, str | None]
                 if words[1] == "list":
                     props = (words[4], "list", _PLY_TYPES[words[2]], _PLY_TYPES[words[3]])
                 else:
@@ -286,7 +288,10 @@ def _read_pcd(path: Path) -> np.ndarray:
 
     # open3d drops non-finite points itself unless told otherwise; keep them to count them here.
     pcd = o3d.io.read_point_cloud(
-        str(path), format="auto", remove_nan_points=False, remove_infinite_points=False
+        str(path),  # type: ignore[arg-type]  # open3d's stubs say PathLike; it takes str
+        format="auto",
+        remove_nan_points=False,
+        remove_infinite_points=False,
     )
     arr = np.asarray(pcd.points)
     with path.open("rb") as f:
@@ -416,6 +421,6 @@ def save_cloud(path: str | Path, points: np.ndarray) -> Path:
         import open3d as o3d
 
         pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
-        if not o3d.io.write_point_cloud(str(p), pcd, write_ascii=False):
+        if not o3d.io.write_point_cloud(str(p), pcd, write_ascii=False):  # type: ignore[arg-type]
             raise ValueError(f"open3d could not write {str(p)!r}")
     return p

@@ -188,6 +188,7 @@ def _min_area_rect(hull_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         area = ext[0] * ext[1]
         if best is None or area < best[0] - 1e-12:
             best = (area, d, e, ext)
+    assert best is not None  # a hull has edges
     _, d, e, ext = best
     return (d, ext) if ext[0] >= ext[1] else (e, ext[::-1])
 
@@ -276,7 +277,7 @@ def extract_primitives(
     for name, val in (("voxel", voxel), ("distance", distance), ("angle_deg", angle_deg)):
         if val is None and name in ("voxel", "distance"):
             continue
-        if not (np.isfinite(val) and val > 0):
+        if val is None or not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be a positive number, got {val}")
     if hull not in ("convex", "concave"):
         raise ValueError(f"hull must be 'convex' or 'concave', got {hull!r}")
@@ -364,7 +365,7 @@ def extract_primitives(
         comp = _components(ijk[sel])
         counts = np.bincount(comp)
         kept = 0
-        for k in np.nonzero(counts >= min_points)[0]:
+        for k in np.nonzero(counts >= min_points)[0].tolist():
             vox = sel[comp == k]
             if _minor_width(pts[vox]) < 2.0 * voxel:
                 continue  # a strip (edge, leg face) is not a support surface: counts as a miss

@@ -3,11 +3,17 @@
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 import trimesh
 
 from afford_jax.scene._scenario import Box, Hallway, Ramp, Scenario, Stairs, Table
+
+
+def _concatenate(meshes) -> trimesh.Trimesh:
+    """``trimesh.util.concatenate`` of triangle meshes, typed as the triangle mesh it returns."""
+    return cast(trimesh.Trimesh, trimesh.util.concatenate(meshes))
 
 
 def _box(size, center, yaw_deg: float = 0.0, pitch_deg: float = 0.0) -> trimesh.Trimesh:
@@ -106,7 +112,7 @@ def _stairs_part(st: Stairs, floor_z: float) -> trimesh.Trimesh:
             continue
         centre = start + u * (lo + hi) / 2 + [0.0, 0.0, top / 2]
         blocks.append(_box((hi - lo, st.width, top), centre, st.yaw_deg))
-    return trimesh.util.concatenate(blocks)
+    return _concatenate(blocks)
 
 
 def _box_part(b: Box) -> trimesh.Trimesh:
@@ -117,7 +123,7 @@ def scene_parts(scenario: Scenario) -> dict[str, trimesh.Trimesh]:
     """Named meshes of the scene: ``floor``, ``wall_*``, ``table:<name>``, ``ramp:<i>``, ``box:<i>``."""
     parts = _hallway_parts(scenario.hallway, scenario.floor_z)
     for t in scenario.tables:
-        parts[f"table:{t.name}"] = trimesh.util.concatenate(
+        parts[f"table:{t.name}"] = _concatenate(
             _table_parts(t, scenario.table_base(t), scenario.start_point, scenario.direction)
         )
     for i, r in enumerate(scenario.ramps):
@@ -131,4 +137,4 @@ def scene_parts(scenario: Scenario) -> dict[str, trimesh.Trimesh]:
 
 def build_scene_mesh(scenario: Scenario) -> trimesh.Trimesh:
     """The whole scene as one triangle mesh (world frame, z up)."""
-    return trimesh.util.concatenate(list(scene_parts(scenario).values()))
+    return _concatenate(list(scene_parts(scenario).values()))

@@ -175,7 +175,9 @@ class Stairs(_Strict):
         along, side = rel @ u, rel @ v
         out = np.full(along.shape, np.nan)
         for lo, hi, top in self.blocks():
-            out = np.where((along >= lo) & (along < hi) & (np.abs(side) <= self.width / 2), top, out)
+            out = np.where(
+                (along >= lo) & (along < hi) & (np.abs(side) <= self.width / 2), top, out
+            )
         return out
 
 
