@@ -9,7 +9,8 @@ score for a whole batch of histories at once.
 """
 
 from afford_jax.ngram._arpa import format_arpa, parse_arpa, read_arpa, write_arpa
-from afford_jax.ngram._model import BOS, EOS, LOG_ZERO, NgramModel
+from afford_jax.ngram._model import NgramModel
+from afford_jax.ngram._symbols import BOS, EOS, LOG_ZERO
 from afford_jax.ngram._tables import (
     NgramTables,
     build_tables,

@@ -18,10 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 
-BOS = "<s>"
-EOS = "</s>"
-# ARPA's stand-in for log10(0): SRILM writes it for "<s>", which is never predicted.
-LOG_ZERO = -99.0
+from afford_jax.ngram._tables import NgramTables, build_tables
 
 
 def backoff_logprob(
@@ -108,10 +105,8 @@ class NgramModel:
         ctx = ctx[max(0, len(ctx) - (self.order - 1)) :] if self.order > 1 else ()
         return backoff_logprob(self.logp, self.bow, ctx, token)
 
-    def to_tables(self, pose_names: Sequence[str]):
+    def to_tables(self, pose_names: Sequence[str]) -> NgramTables:
         """Array form for jitted scoring; see :func:`afford_jax.ngram.build_tables`."""
-        from afford_jax.ngram._tables import build_tables
-
         return build_tables(self, pose_names)
 
     def __repr__(self) -> str:

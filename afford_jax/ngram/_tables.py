@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
 
-from afford_jax.ngram._model import BOS, EOS
+from afford_jax.ngram._symbols import BOS, EOS
 
 if TYPE_CHECKING:
     from afford_jax.ngram._model import NgramModel

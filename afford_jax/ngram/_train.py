@@ -32,7 +32,8 @@ from collections import Counter, defaultdict
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from afford_jax.ngram._model import BOS, EOS, LOG_ZERO, NgramModel, backoff_logprob
+from afford_jax.ngram._model import NgramModel, backoff_logprob
+from afford_jax.ngram._symbols import BOS, EOS, LOG_ZERO
 
 VARIANTS = ("interpolated", "backoff")
 # Below this the backoff denominator 1 - sum_seen p(w|h') is rounding noise, not mass.
