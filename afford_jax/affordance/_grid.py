@@ -53,7 +53,7 @@ from afford_jax.affordance._geometry import next_pow2
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
-_BIG = np.iinfo(np.int32).max
+INT32_MAX = np.iinfo(np.int32).max
 # Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
 _CHUNK = 256
 # x-cells per cell_size: a row's range then covers [qx - r, qx + r] plus at most one x-cell.
@@ -353,7 +353,7 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _row_ranges(index: GridIndex, q: jax.Array, radius: jax.Array):
+def row_ranges(index: GridIndex, q: jax.Array, radius: jax.Array):
     """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, R), length (Q, R)).
 
     Range ``j`` of query ``i`` is the contiguous slice ``start[i, j] : start[i, j] + length[i, j]``
@@ -397,14 +397,14 @@ def _row_ranges(index: GridIndex, q: jax.Array, radius: jax.Array):
     return qs, r, start, length
 
 
-def _slice_rows(table: jax.Array, start: jax.Array, width: int) -> jax.Array:
+def slice_rows(table: jax.Array, start: jax.Array, width: int) -> jax.Array:
     """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, R)``: (Q, R, [3,] L)."""
     if table.ndim == 1:
         return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
     return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
 
 
-def _point_of(index: GridIndex, start: jax.Array, slot: jax.Array) -> jax.Array:
+def point_of(index: GridIndex, start: jax.Array, slot: jax.Array) -> jax.Array:
     """Point index of slots ``(Q, k)`` of the R rows (slot ``s`` is ``start[s // L] + s % L``)."""
     width = index.row_len
     at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
@@ -419,9 +419,9 @@ def _slots(index: GridIndex, q: jax.Array, radius: jax.Array):
     """
     n_q = q.shape[0]
     width = index.row_len
-    qs, r, start, length = _row_ranges(index, q, radius)
+    qs, r, start, length = row_ranges(index, q, radius)
     # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
+    pts = slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -453,14 +453,14 @@ def _radius_query(index: GridIndex, q: jax.Array, radius: jax.Array, m: int) -> 
     def fast(_):
         ok = vals[:, :m] > -jnp.inf
         return jnp.where(ok, -vals[:, :m], jnp.inf), jnp.where(
-            ok, _point_of(index, start, slot[:, :m]), -1
+            ok, point_of(index, start, slot[:, :m]), -1
         )
 
     def exact(_):
         # Every candidate slot ordered by (distance, point index): exact for any number of ties.
         all_slots = jnp.broadcast_to(jnp.arange(key.shape[1], dtype=jnp.int32), key.shape)
         pid = jnp.where(
-            key > -jnp.inf, _point_of(index, start, jnp.minimum(all_slots, n_slots - 1)), _BIG
+            key > -jnp.inf, point_of(index, start, jnp.minimum(all_slots, n_slots - 1)), INT32_MAX
         )
         sd2, sid = jax.lax.sort((-key, pid), num_keys=2)
         ok = sd2[:, :m] < jnp.inf

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 
-from afford_jax.affordance._grid import _BIG, GridIndex, _point_of, _row_ranges, _slice_rows
+from afford_jax.affordance._grid import INT32_MAX, GridIndex, point_of, row_ranges, slice_rows
 
 
 @jdc.pytree_dataclass
@@ -46,8 +46,8 @@ def _scores(
 ) -> jax.Array:
     """Score of every slot of the R rows, -inf outside the radius or past a row's end: (Q, R L)."""
     width = index.row_len
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
-    e = _slice_rows(index.sorted_expectation, start, width)
+    pts = slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
+    e = slice_rows(index.sorted_expectation, start, width)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -87,11 +87,11 @@ def _best(index: GridIndex, qs, r, start, length) -> RankedResult:
 
     def by_slot(_):
         slot = jnp.where(found, code - t, 0.0).astype(jnp.int32)
-        return _point_of(index, start, slot[:, None])[:, 0]
+        return point_of(index, start, slot[:, None])[:, 0]
 
     def by_index(_):
         # Some query has equal best scores: the lowest point index among them, every slot read.
-        pid = _slice_rows(index.sorted_index, start, index.row_len).reshape(score.shape)
+        pid = slice_rows(index.sorted_index, start, index.row_len).reshape(score.shape)
         tie = jnp.where(hit, pid.astype(jnp.float32), jnp.inf)
         return jnp.min(tie, axis=1).astype(jnp.int32)
 
@@ -110,7 +110,7 @@ def _top(index: GridIndex, qs, r, start, length, m: int) -> RankedResult:
     vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(score, k))
     ok = vals > -jnp.inf
     ids = jnp.where(
-        ok, _point_of(index, start, jnp.minimum(slot, index.n_rows * index.row_len - 1)), _BIG
+        ok, point_of(index, start, jnp.minimum(slot, index.n_rows * index.row_len - 1)), INT32_MAX
     )
     neg, ids = jax.lax.sort((-vals, ids), num_keys=2)
     return _finish(index, ids[:, :m], -neg[:, :m])
@@ -134,7 +134,7 @@ def ranked_query(
     q = jnp.asarray(queries, jnp.float32)
     if q.ndim != 2 or q.shape[-1] != 3:
         raise ValueError(f"queries must have shape (Q, 3), got {q.shape}")
-    qs, r, start, length = _row_ranges(index, q, jnp.asarray(radius, jnp.float32))
+    qs, r, start, length = row_ranges(index, q, jnp.asarray(radius, jnp.float32))
     if m == 1 and index.n_rows * index.row_len < (1 << 21):
         return _best(index, qs, r, start, length)
     return _top(index, qs, r, start, length, m)

@@ -32,6 +32,7 @@ from afford_jax.collision._reference import (
 from afford_jax.collision._spheres import (
     RobotSpheres,
     drop_overlapping_pairs,
+    link_collision_meshes,
     robot_spheres,
     sphere_centers,
 )
@@ -46,6 +47,7 @@ __all__ = [
     "build_distance_field",
     "contact_spheres",
     "drop_overlapping_pairs",
+    "link_collision_meshes",
     "empty_field",
     "field_distance",
     "field_distances",

@@ -67,7 +67,7 @@ from scipy.spatial import ConvexHull, QhullError, cKDTree
 from afford_jax._identity_cache import derived
 from afford_jax._jit import KernelJit
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._fk import _block, _levels_fk, _pad_batch
+from afford_jax.robot._fk import batch_blocks, levels_fk, pad_batch
 from afford_jax.robot._profile import EE_NAMES
 from afford_jax.robot._urdf import FIXED, parse_urdf, rpy_matrix
 
@@ -199,6 +199,17 @@ def _collisions(urdf_path: Path, urdf_bytes: bytes) -> list[_Collision]:
                 continue
             out.append(_Collision(name, shape.tag, params, origin))
     return out
+
+
+def link_collision_meshes(urdf_path: str | Path) -> dict[str, list[tuple[np.ndarray, np.ndarray]]]:
+    """Per link: the triangle meshes of its ``<collision>`` elements in the link frame, as
+    ``(vertices (V, 3) float64, faces (F, 3) int64)``, in document order (links without
+    collision geometry are absent)."""
+    path = Path(urdf_path)
+    by_link: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for col in _collisions(path, path.read_bytes()):
+        by_link.setdefault(col.link, []).append(_geometry_mesh(col))
+    return by_link
 
 
 def _geometry_mesh(col: _Collision) -> tuple[np.ndarray, np.ndarray]:
@@ -761,9 +772,9 @@ def _sphere_centers_impl(arrays: RobotArrays, spheres: RobotSpheres, q, root):
     b, ns = q.shape[0], spheres.radius.shape[0]
     if b == 0 or ns == 0:
         return jnp.zeros((b, ns, 3), q.dtype)
-    q, root = _pad_batch(q, root)
-    _, _, bp = _block(b)
-    outs, where = _levels_fk(arrays, q, root)
+    q, root = pad_batch(q, root)
+    _, _, bp = batch_blocks(b)
+    outs, where = levels_fk(arrays, q, root)
     slot = np.zeros(arrays.n_links, np.int32)  # each link's row in the level-ordered stack
     for pos, (_, li) in enumerate(sorted((v, li) for li, v in where.items())):
         slot[li] = pos

@@ -76,11 +76,6 @@ def _scenario(scenario: str | Path | Scenario) -> Scenario:
     return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
 
 
-def _cell_size(params: PlannerParams) -> float:
-    # The grid index answers radii up to its cell size; 0.25 m covers the default search radius.
-    return max(0.25, float(params.max_cand_dist))
-
-
 def _body_band(env: Environment, z: float):
     """A 2D tree of the scene points at body height above the ground at height ``z`` (built
     once per scene and start height; the points the distance field keeps, so isolated
@@ -205,7 +200,7 @@ def plan_scenario(
     params = params or PlannerParams()
     sc = _scenario(scenario)
     env = scenario_environment(
-        sc, seed, params.lam, _cell_size(params), params.field_cell, params.max_rise,
+        sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
         params.max_incline_deg,
     )  # fmt: skip
     d = float(sc.distances[0] if distance is None else distance)
@@ -250,7 +245,7 @@ def plan_cloud(
         name=name,
         lam=params.lam,
         seed=seed,
-        cell_size=_cell_size(params),
+        cell_size=params.index_cell_size,
         field_cell=params.field_cell,
         max_rise=params.max_rise,
         max_incline_deg=params.max_incline_deg,

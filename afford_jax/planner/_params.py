@@ -108,3 +108,9 @@ class PlannerParams:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    @property
+    def index_cell_size(self) -> float:
+        """Cell size of the support index a scene is perceived with, metres: the index answers
+        radii up to its cell size, and 0.25 m covers the default ``max_cand_dist``."""
+        return max(0.25, float(self.max_cand_dist))

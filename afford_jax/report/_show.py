@@ -229,12 +229,9 @@ def _link_meshes(urdf_path: str, link_names: tuple[str, ...], max_faces: int):
     """
     import open3d as o3d
 
-    from afford_jax.collision._spheres import _collisions, _geometry_mesh
+    from afford_jax.collision import link_collision_meshes
 
-    path = Path(urdf_path)
-    by_link: dict[str, list] = {}
-    for col in _collisions(path, path.read_bytes()):
-        by_link.setdefault(col.link, []).append(_geometry_mesh(col))
+    by_link = link_collision_meshes(urdf_path)
     out = []
     for li, name in enumerate(link_names):
         parts = by_link.get(name)

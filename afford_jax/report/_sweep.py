@@ -49,7 +49,6 @@ from pathlib import Path
 
 from afford_jax._errors import BadInput
 from afford_jax.planner import PlannerParams, plan_in, scenario_environment
-from afford_jax.planner._api import _cell_size
 from afford_jax.scene import load_scenario
 
 RESULT_COLUMNS = (
@@ -80,7 +79,7 @@ def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -
     """Plan one cell; a plain function of picklable arguments, so a Ray worker can run it too."""
     params = PlannerParams(**base).replace(**values)
     sc = load_scenario(name)
-    env = scenario_environment(name, seed, params.lam, _cell_size(params), params.field_cell)
+    env = scenario_environment(name, seed, params.lam, params.index_cell_size, params.field_cell)
     plan = plan_in(env, sc.start, math.radians(sc.heading_deg), distance, params)
     s = plan.stats
     return {
@@ -519,7 +518,7 @@ def _threaded_results(todo: list, seed: int, base: dict, workers: int):
     scenes = set()
     for _, (name, _, _, values) in todo:
         params = PlannerParams(**base).replace(**values)
-        scenes.add((name, params.lam, _cell_size(params), params.field_cell))
+        scenes.add((name, params.lam, params.index_cell_size, params.field_cell))
     for name, lam, cell_size, field_cell in sorted(scenes):
         scenario_environment(name, seed, lam, cell_size, field_cell)
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")

@@ -80,14 +80,14 @@ def _joint_terms(arrays: RobotArrays, dt):
     )
 
 
-def _block(b: int) -> tuple[int, int, int]:
+def batch_blocks(b: int) -> tuple[int, int, int]:
     """(bi, bo, padded batch) of the blocked layout for batch ``b``."""
     bi = _BLOCK if b >= _BLOCK else b
     bp = -(-b // bi) * bi
     return bi, bp // bi, bp
 
 
-def _levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
+def levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
     """World 3x4 transforms, one ``(bo, n, 3, 4, bi)`` array per depth level (base first).
 
     ``q (bp, n_q)`` and ``root (bp, 7)`` with ``bp`` a multiple of the block;
@@ -99,7 +99,7 @@ def _levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
         raise ValueError("FK expects link 0 to be the only root of the tree")
     dt = q.dtype
     bp = q.shape[0]
-    bi, bo, _ = _block(bp)
+    bi, bo, _ = batch_blocks(bp)
     terms = _joint_terms(arrays, dt)  # (4, n_links, 3, 4)
     qb = padded_q(q.T).reshape(-1, bo, bi)  # (n_q + 1, bo, bi)
     rb = root.T.reshape(7, bo, bi)
@@ -148,9 +148,9 @@ def _levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
     return outs, where
 
 
-def _pad_batch(q: jax.Array, root: jax.Array):
+def pad_batch(q: jax.Array, root: jax.Array):
     b = q.shape[0]
-    _, _, bp = _block(b)
+    _, _, bp = batch_blocks(b)
     if bp != b:
         q = jnp.pad(q, ((0, bp - b), (0, 0)))
         root = jnp.pad(root, ((0, bp - b), (0, 0)))
@@ -161,9 +161,9 @@ def _fk_links_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> jax.Ar
     b, n = q.shape[0], arrays.n_links
     if b == 0:
         return jnp.zeros((0, n, 4, 4), q.dtype)
-    q, root = _pad_batch(q, root)
-    bi, bo, bp = _block(b)
-    outs, where = _levels_fk(arrays, q, root)
+    q, root = pad_batch(q, root)
+    bi, bo, bp = batch_blocks(b)
+    outs, where = levels_fk(arrays, q, root)
     order = [li for _, li in sorted((v, li) for li, v in where.items())]  # level order
     y = jnp.concatenate(outs, 1)[:, np.argsort(order)]  # (bo, n_links, 3, 4, bi), link order
     bottom = jnp.array([0.0, 0.0, 0.0, 1.0], q.dtype)[None, None, None, :, None]
@@ -188,12 +188,12 @@ def _contact_points_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> 
     b = q.shape[0]
     if b == 0:
         return jnp.zeros((0, len(arrays.paths), 3), q.dtype)
-    q, root = _pad_batch(q, root)
-    _, _, bp = _block(b)
+    q, root = pad_batch(q, root)
+    _, _, bp = batch_blocks(b)
     # Only the end effectors' paths: the static paths name the same links as ee_link.
     ends = [path[-1][0] if path else 0 for path in arrays.paths]
     keep = {0} | {li for path in arrays.paths for li, *_ in path}
-    outs, where = _levels_fk(arrays, q, root, keep)
+    outs, where = levels_fk(arrays, q, root, keep)
     off = jnp.asarray(arrays.ee_offset, q.dtype)
     pts = []
     for e, li in enumerate(ends):

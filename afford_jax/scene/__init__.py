@@ -7,7 +7,6 @@ from afford_jax.scene._capture import (
     capture_views,
     look_view,
     scenario_views,
-    voxel_down_sample,
 )
 from afford_jax.scene._cloud_io import (
     CLOUD_SUFFIXES,
@@ -51,6 +50,7 @@ from afford_jax.scene._scenario import (
     parse_scenario,
     scenario_path,
 )
+from afford_jax.scene._voxels import voxel_down_sample
 
 __all__ = [
     "CLOUD_SUFFIXES",

@@ -33,8 +33,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from afford_jax.scene._capture import _voxel_means
 from afford_jax.scene._primitive import Primitive
+from afford_jax.scene._voxels import voxel_means
 
 # Default inlier distance: at least _MIN_DISTANCE, and _NOISE_FACTOR times the surface noise.
 _MIN_DISTANCE = 0.02
@@ -293,15 +293,15 @@ def extract_primitives(
     tree = None  # KD-tree of the voxel means, for the spacing and noise estimates
     if voxel is None:
         voxel = _VOXEL
-        pts, inv, ijk = _voxel_means(pts_in, voxel)
+        pts, inv, ijk = voxel_means(pts_in, voxel)
         tree = _tree(pts)
         spacing = _spacing(tree)
         if spacing > _SPARSE * voxel:
             voxel = _SPARSE_GROW * spacing
-            pts, inv, ijk = _voxel_means(pts_in, voxel)
+            pts, inv, ijk = voxel_means(pts_in, voxel)
             tree = None
     else:
-        pts, inv, ijk = _voxel_means(pts_in, voxel)
+        pts, inv, ijk = voxel_means(pts_in, voxel)
     m = pts.shape[0]
     if m < 3:
         raise ValueError(
@@ -421,7 +421,7 @@ def cloud_spacing(points) -> float:
 
     :func:`extract_primitives` grows its default voxel with it.
     """
-    pts, _, _ = _voxel_means(_check_points(points), _VOXEL)
+    pts, _, _ = voxel_means(_check_points(points), _VOXEL)
     return _spacing(_tree(pts))
 
 
@@ -455,7 +455,7 @@ def surface_noise(points, *, voxel: float = 0.03, knn: int = 16) -> float:
     pts_in = _check_points(points)
     if not (np.isfinite(voxel) and voxel > 0):
         raise ValueError(f"voxel must be a positive number, got {voxel}")
-    pts, _, _ = _voxel_means(pts_in, voxel)
+    pts, _, _ = voxel_means(pts_in, voxel)
     if pts.shape[0] < 3:
         raise ValueError(
             f"only {pts.shape[0]} voxels of {voxel} m are occupied; at least 3 are needed"
