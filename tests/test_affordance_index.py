@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from afford_jax.affordance import build_index, radius_query, radius_query_ckdtree, radius_query_jit
+from afford_jax.affordance import build_index, radius_query, radius_query_jit
+from afford_jax.bench.baselines import radius_query_ckdtree
 
 M = 16
 

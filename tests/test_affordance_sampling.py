@@ -18,11 +18,11 @@ from afford_jax.affordance import (
     polygon_signed_distance,
     polygon_signed_distance_by_id,
     sample_beliefs,
-    sample_beliefs_numpy,
     support_affordances,
     support_belief,
     yaw_angles,
 )
+from afford_jax.bench.baselines import sample_beliefs_numpy
 from afford_jax.scene import Primitive
 
 

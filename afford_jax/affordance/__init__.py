@@ -41,13 +41,11 @@ from afford_jax.affordance._grid import (
     RadiusResult,
     build_index,
     radius_query,
-    radius_query_ckdtree,
     radius_query_jit,
 )
 from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
 from afford_jax.affordance._plot import plot_support
 from afford_jax.affordance._ranked import RankedResult, ranked_query
-from afford_jax.affordance._reference import polygon_sdf_numpy, sample_beliefs_numpy
 from afford_jax.affordance._sampling import (
     SampleBeliefs,
     SampleGrid,
@@ -64,12 +62,9 @@ __all__ = [
     "RankedResult",
     "build_index",
     "plot_support",
-    "polygon_sdf_numpy",
     "radius_query",
-    "radius_query_ckdtree",
     "radius_query_jit",
     "ranked_query",
-    "sample_beliefs_numpy",
     "EFFECTORS",
     "AffordanceParams",
     "BeliefParams",

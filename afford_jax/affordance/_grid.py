@@ -119,7 +119,7 @@ class GridIndex:
 class RadiusResult:
     """Up to M neighbours per query, nearest first.
 
-    JAX arrays from :func:`radius_query`, numpy arrays from :func:`radius_query_ckdtree`.
+    JAX arrays from :func:`radius_query`, numpy arrays from the cKDTree baseline (``afford_jax.bench.baselines``).
     """
 
     idx: jax.Array | np.ndarray
@@ -498,38 +498,3 @@ def radius_query_jit(
     if not traced(index, queries, radius):
         _check_radius(index, radius)
     return _radius_query_jit(index, queries, radius, max_candidates=max_candidates)
-
-
-def radius_query_ckdtree(
-    points: np.ndarray,
-    expectation: np.ndarray | None,
-    queries: np.ndarray,
-    radius: float,
-    max_candidates: int = 16,
-) -> RadiusResult:
-    """The same query answered by scipy's ``cKDTree.query_ball_point`` (host, numpy): the comparison path."""
-    from scipy.spatial import cKDTree
-
-    pts = np.asarray(points, np.float64).reshape(-1, 3)
-    q = np.asarray(queries, np.float64).reshape(-1, 3)
-    e = np.ones(len(pts)) if expectation is None else np.asarray(expectation, np.float64)
-    m = int(max_candidates)
-    idx = np.full((len(q), m), -1, np.int32)
-    dist = np.full((len(q), m), np.inf, np.float32)
-    ee = np.zeros((len(q), m), np.float32)
-    count = np.zeros(len(q), np.int32)
-    if len(pts):
-        tree = cKDTree(pts)
-        finite = np.all(np.isfinite(q), axis=1)
-        lists = tree.query_ball_point(np.where(finite[:, None], q, 0.0), float(radius))
-        for i, nb in enumerate(lists):
-            if not finite[i] or not nb:
-                continue
-            nb = np.asarray(nb, np.int64)
-            d = np.linalg.norm(pts[nb] - q[i], axis=1)
-            order = np.lexsort((nb, d))[:m]
-            count[i] = len(nb)
-            idx[i, : len(order)] = nb[order]
-            dist[i, : len(order)] = d[order]
-            ee[i, : len(order)] = e[nb[order]]
-    return RadiusResult(idx=idx, dist=dist, expectation=ee, mask=idx >= 0, count=count)

@@ -31,12 +31,12 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
         build_index,
         make_grid,
         pack_primitives,
-        sample_beliefs_numpy,
         support_affordances,
         yaw_angles,
     )
     from afford_jax.affordance._geometry import next_pow2
     from afford_jax.affordance._sampling import _filter, _sample_beliefs
+    from afford_jax.bench.baselines import sample_beliefs_numpy
 
     ap = AffordanceParams.load()
     bp = ap.belief_params("hand")

@@ -1,17 +1,17 @@
-"""Plain numpy implementation of the sampling and belief evaluation (benchmark baseline, cross-check).
+"""The baselines the benchmarks and tests compare the kernels with (host, numpy and scipy).
 
-Same model as ``_sampling._sample_beliefs`` (see ``_belief.py`` and
-``_functions.py`` for the formulas), written as straightforward vectorized
-numpy over the same packed primitives and grid, in float64.
+:func:`sample_beliefs_numpy`: the sampling and belief evaluation of
+``afford_jax.affordance`` (``_sampling._sample_beliefs``; the formulas in ``_belief.py`` and
+``_functions.py``) as straightforward vectorized numpy over the same packed primitives and
+grid, in float64. :func:`radius_query_ckdtree`: the support index's radius query answered by
+scipy's ``cKDTree``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from afford_jax.affordance._geometry import PrimitiveArrays
-from afford_jax.affordance._params import BeliefParams
-from afford_jax.affordance._sampling import SampleGrid
+from afford_jax.affordance import BeliefParams, PrimitiveArrays, RadiusResult, SampleGrid
 
 
 def _soft(q, lo, hi):
@@ -131,3 +131,38 @@ def sample_beliefs_numpy(
     per_prim = np.where(valid[:, None], per_prim, np.array([0.0, 1.0, 0.0]))
     e = _expect(_conj(platform, per_prim[pid][:, None, :]))
     return world, np.where(sample, e.max(-1), 0.0), sample
+
+
+def radius_query_ckdtree(
+    points: np.ndarray,
+    expectation: np.ndarray | None,
+    queries: np.ndarray,
+    radius: float,
+    max_candidates: int = 16,
+) -> RadiusResult:
+    """The same query answered by scipy's ``cKDTree.query_ball_point`` (host, numpy): the comparison path."""
+    from scipy.spatial import cKDTree
+
+    pts = np.asarray(points, np.float64).reshape(-1, 3)
+    q = np.asarray(queries, np.float64).reshape(-1, 3)
+    e = np.ones(len(pts)) if expectation is None else np.asarray(expectation, np.float64)
+    m = int(max_candidates)
+    idx = np.full((len(q), m), -1, np.int32)
+    dist = np.full((len(q), m), np.inf, np.float32)
+    ee = np.zeros((len(q), m), np.float32)
+    count = np.zeros(len(q), np.int32)
+    if len(pts):
+        tree = cKDTree(pts)
+        finite = np.all(np.isfinite(q), axis=1)
+        lists = tree.query_ball_point(np.where(finite[:, None], q, 0.0), float(radius))
+        for i, nb in enumerate(lists):
+            if not finite[i] or not nb:
+                continue
+            nb = np.asarray(nb, np.int64)
+            d = np.linalg.norm(pts[nb] - q[i], axis=1)
+            order = np.lexsort((nb, d))[:m]
+            count[i] = len(nb)
+            idx[i, : len(order)] = nb[order]
+            dist[i, : len(order)] = d[order]
+            ee[i, : len(order)] = e[nb[order]]
+    return RadiusResult(idx=idx, dist=dist, expectation=ee, mask=idx >= 0, count=count)
