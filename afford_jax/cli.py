@@ -47,7 +47,7 @@ VERBS: dict[str, tuple[str, str]] = {
         "afford_jax.posemodel._cli",
         "regenerate the pose vocabulary, demonstration corpus and models shipped in posemodel/data",
     ),
-    "train": ("afford_jax.ngram._cli", "train an n-gram pose-transition model (ARPA)"),
+    "train": ("afford_jax._cli_train", "train an n-gram pose-transition model (ARPA)"),
     "robot": ("afford_jax.robot._cli", "kinematics demo: load a robot, FK and batched IK"),
 }
 

@@ -9,6 +9,10 @@ tokens plus those of ``--vocab`` (a file with one token per line, as SRILM's
 ``--synthetic`` the default is ``robot:armar4``, so that poses the corpus never
 visits keep a probability). Whether a model's tokens match a robot's
 configuration poses is checked when the model is used for planning.
+
+The verb sits above both packages it joins: the generic n-gram package
+(:mod:`afford_jax.ngram`) does not import the pose model; this module reads the pose
+model's corpora and vocabularies, looked up by name when asked for.
 """
 
 from __future__ import annotations
@@ -18,8 +22,7 @@ import importlib
 from pathlib import Path
 
 from afford_jax._paths import check_output_file, write_atomic
-from afford_jax.ngram._arpa import format_arpa
-from afford_jax.ngram._train import read_corpus, train_ngram
+from afford_jax.ngram import format_arpa, read_corpus, train_ngram
 
 
 def load_vocab(spec: str | None, synthetic: bool) -> list[str]:
