@@ -100,16 +100,16 @@ def chain_forward(g_r, g_t, axis, jtype, qc):
 
 @jax.jit
 def _limb_jacobian(arrays: RobotArrays, q, root, ee):
-    q_bl = q.T
-    g_r, g_t = chain_segments(arrays, q_bl, ee)
-    qc, axis, jtype, _, _ = chain_state(arrays, q_bl, ee)
-    p, jac = chain_forward(g_r, g_t, axis, jtype, qc)
-    rr, rt = pose_to_rt(root.T)
-    pw = rt + mv(rr, p)
-    jw = sum(
-        rr[:, j, None] * jac[None, j] for j in range(3)
+    q_batch_last = q.T  # (n_q, B)
+    g_r, g_t = chain_segments(arrays, q_batch_last, ee)
+    qc, axis, jtype, _, _ = chain_state(arrays, q_batch_last, ee)
+    p_root, jac_root = chain_forward(g_r, g_t, axis, jtype, qc)
+    world_r_root, world_t_root = pose_to_rt(root.T)
+    p_world = world_t_root + mv(world_r_root, p_root)
+    jac_world = sum(
+        world_r_root[:, j, None] * jac_root[None, j] for j in range(3)
     )  # world-frame columns, (3, L, B); unrolled, see _transforms.mm
-    return pw.T, jnp.transpose(jw, (2, 0, 1))
+    return p_world.T, jnp.transpose(jac_world, (2, 0, 1))
 
 
 def limb_jacobian(arrays: RobotArrays, q, root, ee):

@@ -702,13 +702,13 @@ def _solve_ik_impl(
     early_exit: bool,
     restarts: int = 0,
 ) -> IKResult:
-    rr, rt = pose_to_rt(root.T)
+    world_r_root, world_t_root = pose_to_rt(root.T)
     # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    local = mtv(rr, target.T - rt).T  # (B, 3)
+    target_root = mtv(world_r_root, target.T - world_t_root).T  # (B, 3)
     chains = limb_chains(arrays, q0, ee)
     qc, err, converged = solve_limb_chains(
         chains,
-        local,
+        target_root,
         tol,
         damping,
         max_step,
