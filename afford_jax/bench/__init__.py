@@ -30,17 +30,18 @@ SUITES: dict[str, str] = {
 }
 
 
-def compile_warm(fn: Any, *args: Any) -> tuple[Callable[[], Any], float, Any]:
+def compile_warm(fn: Any, *args: Any, **static: Any) -> tuple[Callable[[], Any], float, Any]:
     """Compile ``fn`` (a ``jax.jit``-ed callable) for ``args`` and run it once, untimed.
 
-    Returns ``(call, compile_s, out)``: ``call()`` runs the executable on ``args`` and
-    blocks until its result is ready; ``compile_s`` is ``lower().compile()``; ``out``
-    is the first run's result (its allocations are not timed).
+    ``static``: its static keyword arguments, fixed in the executable. Returns
+    ``(call, compile_s, out)``: ``call()`` runs the executable on ``args`` and blocks until
+    its result is ready; ``compile_s`` is ``lower().compile()``; ``out`` is the first run's
+    result (its allocations are not timed).
     """
     import jax
 
     t0 = time.perf_counter()
-    compiled = fn.lower(*args).compile()
+    compiled = fn.lower(*args, **static).compile()
     compile_s = time.perf_counter() - t0
 
     def call():

@@ -27,9 +27,9 @@ def fk_targets(robot, n: int, seed: int):
 
 
 def main(args: argparse.Namespace) -> int:
-    import jax
     import jax.numpy as jnp
 
+    from afford_jax.bench import compile_warm
     from afford_jax.cli import BadInput
     from afford_jax.robot import EE_NAMES, Robot
     from afford_jax.robot._ik import _solve_ik
@@ -63,14 +63,11 @@ def main(args: argparse.Namespace) -> int:
         jnp.asarray(0.3, dt),
         jnp.asarray(0.0, dt),  # pace: off, as robot.ik's default
     )
+    solve, compile_s, _ = compile_warm(  # compiled, then one untimed run (allocations)
+        _solve_ik.top, *call, max_iters=64, early_exit=True, restarts=args.restarts
+    )
     t0 = time.perf_counter()
-    compiled = _solve_ik.top.lower(
-        *call, max_iters=64, early_exit=True, restarts=args.restarts
-    ).compile()
-    compile_s = time.perf_counter() - t0
-    jax.block_until_ready(compiled(*call))  # warm-up (allocations)
-    t0 = time.perf_counter()
-    res = jax.block_until_ready(compiled(*call))
+    res = solve()
     run_s = time.perf_counter() - t0
     err = np.asarray(res.err) * 1e3
     print(
