@@ -123,7 +123,7 @@ def _urdf_root(robot, chain64):
     return np.concatenate([t[:3, 3], _quat.from_matrix(t[:3, :3])])
 
 
-def _fk_records(robot, chain32, root7, batches) -> list[dict]:
+def _fk_records(robot, chain32, base_pose_root, batches) -> list[dict]:
     import jax.numpy as jnp
     import torch
 
@@ -134,7 +134,7 @@ def _fk_records(robot, chain32, root7, batches) -> list[dict]:
     out = []
     for b in batches:
         q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
-        root = np.tile(root7, (b, 1)).astype(np.float32)
+        root = np.tile(base_pose_root, (b, 1)).astype(np.float32)
         call, compile_s, _ = compile_warm(
             _fk_links.top, robot.arrays, jnp.asarray(q), jnp.asarray(root)
         )
@@ -173,7 +173,7 @@ def _fk_records(robot, chain32, root7, batches) -> list[dict]:
     return out
 
 
-def _limb_problem(robot, chain64, root7, name: str, b: int, seed: int):
+def _limb_problem(robot, chain64, base_pose_root, name: str, b: int, seed: int):
     """Targets (world and limb-base frame), neutral starts and the limb's pk serial chain (float64)."""
     import pytorch_kinematics as pk
 
@@ -184,14 +184,14 @@ def _limb_problem(robot, chain64, root7, name: str, b: int, seed: int):
     rng = np.random.default_rng(seed)
     q = np.tile(robot.neutral, (b, 1))
     q[:, idx] = rng.uniform(robot.lower[idx], robot.upper[idx], (b, len(idx)))
-    links = robot.fk(q, np.tile(root7, (b, 1)))
+    links = robot.fk(q, np.tile(base_pose_root, (b, 1)))
     li = robot.link_names.index(robot.ee_link[name])
     target = links[:, li, :3, 3]
     # The limb's serial chain starts at the parent link of its first joint.
     parent = parse_urdf(robot.urdf_path).joints[robot.joint_names[idx[0]]].parent
     serial = pk.SerialChain(chain64, robot.ee_link[name], parent)
     assert serial.get_joint_parameter_names() == [robot.joint_names[i] for i in idx]
-    neutral_links = robot.fk(robot.neutral[None], root7[None])[0]
+    neutral_links = robot.fk(robot.neutral[None], base_pose_root[None])[0]
     w_t_base = neutral_links[robot.link_names.index(parent)]
     base_t_w = np.linalg.inv(w_t_base)
     target_base = target @ base_t_w[:3, :3].T + base_t_w[:3, 3]
@@ -207,7 +207,7 @@ def _errors(serial64, q_limb: np.ndarray, target_base: np.ndarray) -> np.ndarray
     return np.linalg.norm(m.get_matrix().numpy()[:, :3, 3] - target_base, axis=1)
 
 
-def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
+def _ik_records(robot, urdf, chain64, base_pose_root, batches) -> list[dict]:
     import jax
     import jax.numpy as jnp
     import jax_dataclasses as jdc
@@ -228,7 +228,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
     for name in _LIMBS:
         for b in batches:
             e, idx, target, target_base, serial64 = _limb_problem(
-                robot, chain64, root7, name, b, seed=10 + b
+                robot, chain64, base_pose_root, name, b, seed=10 + b
             )
             f32 = np.float32
             args = (
@@ -236,7 +236,7 @@ def _ik_records(robot, urdf, chain64, root7, batches) -> list[dict]:
                 jnp.asarray(np.tile(robot.neutral, (b, 1)), f32),
                 jnp.full((b,), e, jnp.int32),
                 jnp.asarray(target, f32),
-                jnp.asarray(np.tile(root7, (b, 1)), f32),
+                jnp.asarray(np.tile(base_pose_root, (b, 1)), f32),
                 jnp.asarray(_TOL, f32),
                 jnp.asarray(DAMPING, f32),  # robot.ik's defaults
                 jnp.asarray(MAX_STEP, f32),
@@ -323,10 +323,10 @@ def run(quick: bool) -> list[dict]:
     torch.set_num_threads(os.cpu_count() or 1)
     t0 = time.perf_counter()
     robot, urdf, chain32, chain64 = _load()
-    root7 = _urdf_root(robot, chain64)
+    base_pose_root = _urdf_root(robot, chain64)
     batches = (1, 64) if quick else (1, 64, 1024, 16384)
-    records = _fk_records(robot, chain32, root7, batches)
-    records += _ik_records(robot, urdf, chain64, root7, batches)
+    records = _fk_records(robot, chain32, base_pose_root, batches)
+    records += _ik_records(robot, urdf, chain64, base_pose_root, batches)
     load = os.getloadavg()[0]
     for r in records:
         r["load1"] = round(load, 2)
