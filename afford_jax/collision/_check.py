@@ -36,9 +36,9 @@ import numpy as np
 
 from afford_jax.collision._field import DistanceField, field_distance
 from afford_jax.collision._spheres import RobotSpheres, sphere_centers
-from afford_jax.robot import RobotArrays
+from afford_jax.robot import EE_NAMES, RobotArrays
 
-_FEET = (2, 3)  # EE_NAMES indices of LF, RF
+_FEET = (EE_NAMES.index("LF"), EE_NAMES.index("RF"))
 # Spheres of a contacting limb this close to its contact point count as the contact's own.
 CONTACT_REACH = 0.25
 
@@ -93,7 +93,7 @@ def sphere_slack(
     r = spheres.radius[None, :]
     d_all = distance[..., 0] - r
     d_off = distance[..., 1] - r
-    foot = jnp.zeros(4, bool).at[jnp.array(_FEET)].set(True)
+    foot = jnp.zeros(len(EE_NAMES), bool).at[jnp.array(_FEET)].set(True)
     swing = jnp.any(spheres.distal[None] & (foot & ~in_contact)[:, None, :], axis=-1) & ~contact
     slack = jnp.where(
         contact,

@@ -12,8 +12,9 @@ from __future__ import annotations
 import numpy as np
 
 from afford_jax.collision._check import CONTACT_REACH
+from afford_jax.robot import EE_NAMES
 
-_FEET = (2, 3)
+_FEET = (EE_NAMES.index("LF"), EE_NAMES.index("RF"))
 
 
 def sphere_centers_np(robot, spheres, q, root) -> np.ndarray:
@@ -85,7 +86,7 @@ def reference_clearance(robot, spheres, distances, q, root, contact, in_contact,
     for e in np.flatnonzero(in_contact):
         near = np.linalg.norm(c - np.asarray(contact[e], np.float64), axis=1) <= CONTACT_REACH
         own |= distal[:, e] | ((group == e + 1) & near)
-    foot = np.zeros(4, bool)
+    foot = np.zeros(len(EE_NAMES), bool)
     foot[list(_FEET)] = True
     swing = np.any(distal & (foot & ~in_contact)[None, :], axis=1) & ~own
     slack = np.where(

@@ -202,14 +202,15 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
         limb_joints[ee] = np.array([qidx[i] for i in chain_links], np.int64)
     P = max(len(p) for p in paths)
     L = max(len(v) for v in limb_joints.values())
-    path_link = np.full((4, P), -1, np.int32)
-    path_slot = np.full((4, P), -1, np.int32)
-    chain_q = np.full((4, L), n_q, np.int32)
-    chain_type = np.zeros((4, L), np.int32)
-    chain_axis = np.tile(np.array([0.0, 0.0, 1.0]), (4, L, 1))
-    chain_lower = np.zeros((4, L))
-    chain_upper = np.zeros((4, L))
-    for e in range(len(EE_NAMES)):
+    n_ee = len(EE_NAMES)
+    path_link = np.full((n_ee, P), -1, np.int32)
+    path_slot = np.full((n_ee, P), -1, np.int32)
+    chain_q = np.full((n_ee, L), n_q, np.int32)
+    chain_type = np.zeros((n_ee, L), np.int32)
+    chain_axis = np.tile(np.array([0.0, 0.0, 1.0]), (n_ee, L, 1))
+    chain_lower = np.zeros((n_ee, L))
+    chain_upper = np.zeros((n_ee, L))
+    for e in range(n_ee):
         path_link[e, : len(paths[e])] = paths[e]
         path_slot[e, : len(paths[e])] = slots[e]
         for k, li in enumerate(li for li, s in zip(paths[e], slots[e], strict=False) if s >= 0):
@@ -223,7 +224,7 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
             (int(li), int(sl), int(jtype[li]), int(qidx[li]))
             for li, sl in zip(paths[e], slots[e], strict=True)
         )
-        for e in range(4)
+        for e in range(n_ee)
     )
     arrays = RobotArrays(
         parent=tuple(parent),
