@@ -78,6 +78,23 @@ class KernelData:
 
 
 @jdc.pytree_dataclass
+class KernelParams:
+    """The planner parameters the kernels trace (float32 scalars): a sweep over them does not
+    recompile (``PlannerParams.kernel_params`` builds them)."""
+
+    max_cand_dist: jax.Array
+    """Radius of the support search around each contact end effector, metres."""
+    ik_tol: jax.Array
+    """IK success: contact point within this distance of the support point, metres."""
+    ik_damping: jax.Array
+    """Damping of the damped-least-squares IK step."""
+    ik_pace: jax.Array
+    """IK give-up factor (0: off; robot.solve_limb_chains)."""
+    margin: jax.Array
+    """Collision margin, metres (>= 0; a negative PlannerParams margin compiles without the test)."""
+
+
+@jdc.pytree_dataclass
 class Validation:
     """Result of validating a batch of placed configuration poses (Algorithm 3).
 
@@ -285,11 +302,7 @@ def validate_poses(
     data: KernelData,
     pose: jax.Array,
     distance: jax.Array,
-    max_cand_dist: jax.Array,
-    ik_tol: jax.Array,
-    ik_damping: jax.Array,
-    ik_pace: jax.Array,
-    margin: jax.Array,
+    params: KernelParams,
     active: jax.Array,
     *,
     n_candidates: int,
@@ -320,7 +333,7 @@ def validate_poses(
     query = ee_pos.at[:, _HANDS:, 2].add(
         jnp.where(jnp.isfinite(h_feet), h_feet - h_ref[:, None], 0.0)
     )
-    radius = jnp.asarray(max_cand_dist, jnp.float32)
+    radius = jnp.asarray(params.max_cand_dist, jnp.float32)
     m = n_candidates
     # The best-ranked candidate of every contact first (a reduction); the full ranking only for
     # the contacts whose best candidate IK cannot reach.
@@ -340,9 +353,9 @@ def validate_poses(
         qc, _, conv = solve_limb_chains(
             chains,
             goal,
-            ik_tol,
-            ik_damping,
-            pace=ik_pace,
+            params.ik_tol,
+            params.ik_damping,
+            pace=params.ik_pace,
             max_iters=ik_iters,
             stragglers=_IK_STRAGGLERS,
         )
@@ -406,7 +419,7 @@ def validate_poses(
             def clear(lane, ok):
                 c = body_clearance(
                     data.robot, data.spheres, data.pairs, data.field, qs[lane], root[lane],
-                    contact_pts[lane], support[lane], margin, data.ground,
+                    contact_pts[lane], support[lane], params.margin, data.ground,
                 )  # fmt: skip
                 return c.ok | ~ok, c.clearance, c.nearest, c.worst
 
@@ -463,11 +476,7 @@ def expand_kernel(
     distance: jax.Array,
     hand_run: jax.Array,
     path_ok: jax.Array,
-    max_cand_dist: jax.Array,
-    ik_tol: jax.Array,
-    ik_damping: jax.Array,
-    ik_pace: jax.Array,
-    margin: jax.Array,
+    params: KernelParams,
     *,
     n_candidates: int,
     ik_iters: int,
@@ -496,11 +505,7 @@ def expand_kernel(
         data,
         pose.reshape(-1),
         new_distance.reshape(-1),
-        max_cand_dist,
-        ik_tol,
-        ik_damping,
-        ik_pace,
-        margin,
+        params,
         checked.reshape(-1),
         n_candidates=n_candidates,
         ik_iters=ik_iters,

@@ -5,6 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from afford_jax.planner._kernel import KernelParams
 
 
 @dataclass(frozen=True)
@@ -108,6 +112,21 @@ class PlannerParams:
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+    def kernel_params(self) -> KernelParams:
+        """The parameters the expansion kernel traces, as float32 scalars (a negative
+        ``collision_margin`` turns the test off statically and traces 0)."""
+        import jax.numpy as jnp
+
+        from afford_jax.planner._kernel import KernelParams
+
+        return KernelParams(
+            max_cand_dist=jnp.float32(self.max_cand_dist),
+            ik_tol=jnp.float32(self.ik_tol),
+            ik_damping=jnp.float32(self.ik_damping),
+            ik_pace=jnp.float32(self.ik_pace),
+            margin=jnp.float32(max(self.collision_margin, 0.0)),
+        )
 
     @property
     def index_cell_size(self) -> float:

@@ -26,7 +26,7 @@ from afford_jax._identity_cache import derived
 from afford_jax._jit import CPU_OPTIONS, KernelJit
 from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
 from afford_jax.planner._footing import task_footing
-from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
+from afford_jax.planner._kernel import KernelData, KernelParams, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
@@ -307,17 +307,7 @@ def plan_path(
         "ik_iters": params.ik_iters,
         "collide": collide,
     }
-    scal = lambda v: jnp.float32(v)  # noqa: E731
-    traced = tuple(
-        scal(v)
-        for v in (
-            params.max_cand_dist,
-            params.ik_tol,
-            params.ik_damping,
-            params.ik_pace,
-            max(params.collision_margin, 0.0),
-        )
-    )
+    traced = params.kernel_params()
     stats = dict(env.stats)
     stats.update(
         iterations=0,
@@ -432,7 +422,7 @@ def plan_path(
             calls = [_call_arrays(nodes, todo[i : i + width], width, n_hist)
                      for i in range(0, len(todo), width)]  # fmt: skip
             if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
-                exe, c_s = compiled(expand_kernel, "expand", statics, data, *calls[0], *traced)
+                exe, c_s = compiled(expand_kernel, "expand", statics, data, *calls[0], traced)
                 stats["compile_s"] += c_s
             host_s += time.perf_counter() - t_host
             t_kernel = time.perf_counter()
@@ -560,10 +550,10 @@ def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tu
     return hist, last, dist, run, ok
 
 
-def _expand(exe, data: KernelData, arrays: tuple, traced: tuple, width: int):
+def _expand(exe, data: KernelData, arrays: tuple, traced: KernelParams, width: int):
     """One kernel call's :class:`Expansion` (numpy arrays)."""
     # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
-    ints, floats = (np.asarray(a) for a in exe(data, *arrays, *traced))
+    ints, floats = (np.asarray(a) for a in exe(data, *arrays, traced))
     return unpack(ints, floats, width)
 
 
