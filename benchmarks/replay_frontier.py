@@ -108,9 +108,12 @@ def _halves(calls, rounds: int) -> None:
 
     from afford_jax.planner._kernel import expand_kernel
 
-    h = calls[0][1][1].shape[0] // 2  # the paths of a call: arguments 1-5 (history .. path_ok)
+    h = calls[0][1][1].last.shape[0] // 2  # the paths of a call: argument 1, a Frontier
     split = [
-        [(a[0], *(x[i * h : (i + 1) * h] for x in a[1:6]), *a[6:]) for _, a in calls]
+        [
+            (a[0], jax.tree.map(lambda x, i=i: x[i * h : (i + 1) * h], a[1]), *a[2:])
+            for _, a in calls
+        ]
         for i in range(2)
     ]
     d = PlannerParams()  # record() plans with the defaults

@@ -78,6 +78,23 @@ class KernelData:
 
 
 @jdc.pytree_dataclass
+class Frontier:
+    """The paths one expansion-kernel call expands, padded to K lanes (numpy on the host)."""
+
+    history: jax.Array | np.ndarray
+    """n-gram token ids of each path's last n - 1 poses, oldest first (-1 = none). Shape: (K, n-1)."""
+    last: jax.Array | np.ndarray
+    """Last pose id of each path (P, the id of ``<s>``, expands the empty path into the start
+    pose). Shape: (K,)."""
+    distance: jax.Array | np.ndarray
+    """Distance each path has travelled, metres. Shape: (K,)."""
+    hand_run: jax.Array | np.ndarray
+    """Consecutive poses with LH / RH contact at each path's end. Shape: (K, 2)."""
+    path_ok: jax.Array | np.ndarray
+    """Real paths (padding lanes False). Shape: (K,)."""
+
+
+@jdc.pytree_dataclass
 class KernelParams:
     """The planner parameters the kernels trace (float32 scalars): a sweep over them does not
     recompile (``PlannerParams.kernel_params`` builds them)."""
@@ -471,23 +488,18 @@ def validate_poses(
 @functools.partial(jax.jit, static_argnames=("n_candidates", "ik_iters", "collide"))
 def expand_kernel(
     data: KernelData,
-    history: jax.Array,
-    last: jax.Array,
-    distance: jax.Array,
-    hand_run: jax.Array,
-    path_ok: jax.Array,
+    frontier: Frontier,
     params: KernelParams,
     *,
     n_candidates: int,
     ik_iters: int,
     collide: bool = True,
 ) -> tuple[jax.Array, jax.Array]:
-    """EXPANDPATH (Algorithm 2) for a frontier of K paths, packed (:func:`unpack` reads it).
-
-    history: (K, n-1) n-gram token ids, oldest first (-1 = none); last: (K,)
-    last pose id (P, the id of ``<s>``, expands an empty path into the start pose); distance: (K,); hand_run: (K, 2); path_ok: (K,) real paths
-    (padding lanes False).
-    """
+    """EXPANDPATH (Algorithm 2) for a frontier of K paths, packed (:func:`unpack` reads it)."""
+    f = frontier
+    history, last, distance, hand_run, path_ok = (
+        jnp.asarray(x) for x in (f.history, f.last, f.distance, f.hand_run, f.path_ok)
+    )  # traced already: asarray only types them
     k = last.shape[0]
     succ = data.successors[last]  # (K, S)
     s = succ.shape[1]

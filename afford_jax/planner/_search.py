@@ -26,7 +26,7 @@ from afford_jax._identity_cache import derived
 from afford_jax._jit import CPU_OPTIONS, KernelJit
 from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
 from afford_jax.planner._footing import task_footing
-from afford_jax.planner._kernel import KernelData, KernelParams, expand_kernel, unpack
+from afford_jax.planner._kernel import Frontier, KernelData, KernelParams, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
@@ -422,7 +422,7 @@ def plan_path(
             calls = [_call_arrays(nodes, todo[i : i + width], width, n_hist)
                      for i in range(0, len(todo), width)]  # fmt: skip
             if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
-                exe, c_s = compiled(expand_kernel, "expand", statics, data, *calls[0], traced)
+                exe, c_s = compiled(expand_kernel, "expand", statics, data, calls[0], traced)
                 stats["compile_s"] += c_s
             host_s += time.perf_counter() - t_host
             t_kernel = time.perf_counter()
@@ -532,8 +532,8 @@ def _shards(params: PlannerParams) -> int:
     return max(1, min(threads, _POOL_THREADS + 1, params.frontier // _MIN_SHARD))
 
 
-def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tuple:
-    """A kernel call's path arrays for ``paths``, padded to ``width``."""
+def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> Frontier:
+    """A kernel call's :class:`Frontier` of ``paths``, padded to ``width``."""
     hist = np.full((width, n_hist), -1, np.int32)
     last = np.zeros(width, np.int32)
     dist = np.zeros(width, np.float32)
@@ -547,13 +547,13 @@ def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tu
             nodes.run[nid],
             True,
         )
-    return hist, last, dist, run, ok
+    return Frontier(history=hist, last=last, distance=dist, hand_run=run, path_ok=ok)
 
 
-def _expand(exe, data: KernelData, arrays: tuple, traced: KernelParams, width: int):
+def _expand(exe, data: KernelData, frontier: Frontier, traced: KernelParams, width: int):
     """One kernel call's :class:`Expansion` (numpy arrays)."""
     # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
-    ints, floats = (np.asarray(a) for a in exe(data, *arrays, traced))
+    ints, floats = (np.asarray(a) for a in exe(data, frontier, traced))
     return unpack(ints, floats, width)
 
 
