@@ -21,9 +21,9 @@ def test_fk_matches_pytorch_kinematics(robot, pk_chain):
     order = [robot.joint_names.index(n) for n in names]
     ref = pk_chain.forward_kinematics(torch.tensor(q[:, order]))
     root_ref = ref[robot.root_link].get_matrix().numpy()[0]
-    from afford_jax.robot._transforms import matrix_to_quat_np
+    from afford_jax import _quat
 
-    root = np.concatenate([root_ref[:3, 3], matrix_to_quat_np(root_ref[:3, :3])])
+    root = np.concatenate([root_ref[:3, 3], _quat.from_matrix(root_ref[:3, :3])])
     ours = robot.fk(q, np.tile(root, (8, 1)))
     for i, link in enumerate(robot.link_names):
         want = ref[link].get_matrix().numpy()
@@ -291,7 +291,7 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     chains = chains_from_segments(
         g_r_bl, g_t_bl, axis_bl, jtype_bl, zeros, zeros, zeros, jnp.zeros((L, b), jnp.int32)
     )
-    p, jac = _chain_point(chains.tables()[0], f(qc))
+    p, jac = _chain_point(chains.tables().chain, f(qc))
     p_ref, jac_ref = chain_forward(g_r_bl, g_t_bl, axis_bl, jtype_bl, f(qc.T))
     np.testing.assert_allclose(np.asarray(p), np.asarray(p_ref).T, atol=2e-5)
     np.testing.assert_allclose(

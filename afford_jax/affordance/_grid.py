@@ -45,15 +45,15 @@ import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
 import numpy as np
-from jax import Array
 
+from afford_jax._jit import KernelJit, traced
 from afford_jax.affordance._geometry import next_pow2
 
 # Coordinates of padded slots: far from any query, finite so squared distances stay finite.
 _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
-_BIG = np.iinfo(np.int32).max
+INT32_MAX = np.iinfo(np.int32).max
 # Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
 _CHUNK = 256
 # x-cells per cell_size: a row's range then covers [qx - r, qx + r] plus at most one x-cell.
@@ -71,29 +71,29 @@ _ROWS = np.array(
 class GridIndex:
     """Points sorted by grid cell (compressed rows), with each cell's start offset."""
 
-    points: Array
+    points: jax.Array
     """The indexed points, input order (then far-away pad rows when built with ``bucket``). Shape: (N, 3)."""
-    expectation: Array
+    expectation: jax.Array
     """E(Theta_Support) of each point (0 in pad rows). Shape: (N,)."""
-    sorted_points: Array
+    sorted_points: jax.Array
     """Coordinates in cell order, x/y/z rows, then ``row_len`` pad columns of 1e9. Shape: (3, K + L)."""
-    sorted_index: Array
+    sorted_index: jax.Array
     """Point index of each sorted slot, -1 pad. Shape: (K + L,)."""
-    sorted_expectation: Array
+    sorted_expectation: jax.Array
     """E of each sorted slot, 0 pad. Shape: (K + L,)."""
-    cell_start: Array
+    cell_start: jax.Array
     """Offset of each cell's first point in the sorted order; the last entry is K. Shape: (n_cells + 1,)."""
-    origin: Array
+    origin: jax.Array
     """Lower corner of cell (0, 0, 0). Shape: (3,)."""
-    cell_size: Array
+    cell_size: jax.Array
     """Edge length of a cell in y and z (x: cell_size / 4), m. Shape: ()."""
-    dims: Array
+    dims: jax.Array
     """Cells along x, y, z. Shape: (3,)."""
-    dropped: Array
+    dropped: jax.Array
     """Points left out because their cell was full. Shape: ()."""
-    index_s: Array
+    index_s: jax.Array
     """Host seconds spent building the index (Table I's octree column). Shape: ()."""
-    n_points: Array
+    n_points: jax.Array
     """Number of indexed points (pad rows excluded). Shape: ()."""
     reach: jdc.Static[int] = 1
     """Neighbourhood half-width in cells (1: 3 x 3 rows in y, z)."""
@@ -117,17 +117,20 @@ class GridIndex:
 
 @jdc.pytree_dataclass
 class RadiusResult:
-    """Up to M neighbours per query, nearest first."""
+    """Up to M neighbours per query, nearest first.
 
-    idx: Array
+    JAX arrays from :func:`radius_query`, numpy arrays from the cKDTree baseline (``afford_jax.bench.baselines``).
+    """
+
+    idx: jax.Array | np.ndarray
     """Point indices, -1 pad. Shape: (Q, M)."""
-    dist: Array
+    dist: jax.Array | np.ndarray
     """Distances, +inf in padded slots. Shape: (Q, M)."""
-    expectation: Array
+    expectation: jax.Array | np.ndarray
     """E of each neighbour, 0 in padded slots. Shape: (Q, M)."""
-    mask: Array
+    mask: jax.Array | np.ndarray
     """True for real neighbours. Shape: (Q, M)."""
-    count: Array
+    count: jax.Array | np.ndarray
     """Number of points within the radius (may exceed M). Shape: (Q,)."""
 
 
@@ -272,7 +275,7 @@ def _layer_shift(pts: np.ndarray, origin: np.ndarray, cs: float, bucket: bool) -
     for k in range(4):
         pad = (-(k + quarter.shape[0])) % 4
         lifted = np.pad(quarter, ((k, pad), (0, 0)))
-        rows = _rows_per_query(lifted.reshape(-1, 4, quarter.shape[1]).any(axis=1), bucket)
+        rows = _rows_per_query(np.any(lifted.reshape(-1, 4, quarter.shape[1]), axis=1), bucket)
         if best_rows is None or rows < best_rows:
             best, best_rows = k, rows
         if best_rows <= 3:  # one layer of rows: no shift can do better once bucketed
@@ -291,7 +294,9 @@ def _rows_per_query(filled: np.ndarray, bucket: bool) -> int:
         return 3 if bucket else 1
     pad = np.pad(filled.astype(np.int32), 1)
     nz, ny = filled.shape
-    count = sum(pad[1 + dz : 1 + dz + nz, 1 + dy : 1 + dy + ny] for dz, dy in _ROWS[:, ::-1])
+    count = np.sum(
+        [pad[1 + dz : 1 + dz + nz, 1 + dy : 1 + dy + ny] for dz, dy in _ROWS[:, ::-1]], 0
+    )
     r = int(count.max())
     return -(-r // 3) * 3 if bucket else r
 
@@ -319,7 +324,7 @@ def _check_radius(index: GridIndex, radius) -> None:
 
 
 def radius_query(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 16
 ) -> RadiusResult:
     """The ``max_candidates`` nearest indexed points within ``radius`` of each query ``(Q, 3)``.
 
@@ -348,7 +353,7 @@ def radius_query(
     return _with_expectation(index, res)
 
 
-def _row_ranges(index: GridIndex, q: Array, radius: Array):
+def row_ranges(index: GridIndex, q: jax.Array, radius: jax.Array):
     """The neighbour rows of each query: (finite-safe query (Q, 3), clamped radius, start (Q, R), length (Q, R)).
 
     Range ``j`` of query ``i`` is the contiguous slice ``start[i, j] : start[i, j] + length[i, j]``
@@ -392,21 +397,21 @@ def _row_ranges(index: GridIndex, q: Array, radius: Array):
     return qs, r, start, length
 
 
-def _slice_rows(table: Array, start: Array, width: int) -> Array:
+def slice_rows(table: jax.Array, start: jax.Array, width: int) -> jax.Array:
     """``table[..., s : s + width]`` for every row start ``s`` of ``start (Q, R)``: (Q, R, [3,] L)."""
     if table.ndim == 1:
         return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (s,), (width,))))(start)
     return jax.vmap(jax.vmap(lambda s: jax.lax.dynamic_slice(table, (0, s), (3, width))))(start)
 
 
-def _point_of(index: GridIndex, start: Array, slot: Array) -> Array:
+def point_of(index: GridIndex, start: jax.Array, slot: jax.Array) -> jax.Array:
     """Point index of slots ``(Q, k)`` of the R rows (slot ``s`` is ``start[s // L] + s % L``)."""
     width = index.row_len
     at = jnp.take_along_axis(start, slot // width, axis=1) + slot % width
     return index.sorted_index[jnp.clip(at, 0, index.sorted_index.shape[0] - 1)]
 
 
-def _slots(index: GridIndex, q: Array, radius: Array):
+def _slots(index: GridIndex, q: jax.Array, radius: jax.Array):
     """Candidate slots of each query: d2, within (Q, R L) and each row range's start (Q, R).
 
     Slot ``s`` holds sorted point ``start[s // L] + s % L``: a caller gathers the point
@@ -414,9 +419,9 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     """
     n_q = q.shape[0]
     width = index.row_len
-    qs, r, start, length = _row_ranges(index, q, radius)
+    qs, r, start, length = row_ranges(index, q, radius)
     # Each row range is one contiguous slice of the sorted points (a slice gather, no per-slot index).
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
+    pts = slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -428,7 +433,7 @@ def _slots(index: GridIndex, q: Array, radius: Array):
     return d2, within, start
 
 
-def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusResult:
+def _radius_query(index: GridIndex, q: jax.Array, radius: jax.Array, m: int) -> RadiusResult:
     d2, within, start = _slots(index, q, radius)
     n_q, n_slots = d2.shape
     # f32 sum: XLA CPU runs float reductions much faster than integer ones.
@@ -448,14 +453,14 @@ def _radius_query(index: GridIndex, q: Array, radius: Array, m: int) -> RadiusRe
     def fast(_):
         ok = vals[:, :m] > -jnp.inf
         return jnp.where(ok, -vals[:, :m], jnp.inf), jnp.where(
-            ok, _point_of(index, start, slot[:, :m]), -1
+            ok, point_of(index, start, slot[:, :m]), -1
         )
 
     def exact(_):
         # Every candidate slot ordered by (distance, point index): exact for any number of ties.
         all_slots = jnp.broadcast_to(jnp.arange(key.shape[1], dtype=jnp.int32), key.shape)
         pid = jnp.where(
-            key > -jnp.inf, _point_of(index, start, jnp.minimum(all_slots, n_slots - 1)), _BIG
+            key > -jnp.inf, point_of(index, start, jnp.minimum(all_slots, n_slots - 1)), INT32_MAX
         )
         sd2, sid = jax.lax.sort((-key, pid), num_keys=2)
         ok = sd2[:, :m] < jnp.inf
@@ -478,61 +483,18 @@ def _with_expectation(index: GridIndex, res: RadiusResult) -> RadiusResult:
     return RadiusResult(idx=res.idx, dist=res.dist, expectation=e, mask=res.mask, count=res.count)
 
 
-# XLA CPU's classic loop emitters run the query 4-5 % faster than the fusion emitters (1M
-# points, 100-10k queries), but a jit with compiler options cannot be traced inside another jit.
-CPU_OPTIONS = {"xla_cpu_use_fusion_emitters": False}
-_radius_query_top = jax.jit(
-    radius_query, static_argnames=("max_candidates",), compiler_options=CPU_OPTIONS
-)
-_radius_query_nested = jax.jit(radius_query, static_argnames=("max_candidates",))
+# XLA CPU's classic loop emitters (afford_jax._jit; figures in docs/measurements.md).
+_radius_query_jit = KernelJit(radius_query, static_argnames=("max_candidates",))
 
 
 def radius_query_jit(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 16
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 16
 ) -> RadiusResult:
-    """:func:`radius_query` jitted: with :data:`CPU_OPTIONS` called with concrete arrays, plain under a caller's jit.
+    """:func:`radius_query` jitted: with ``afford_jax._jit.CPU_OPTIONS`` called with concrete arrays, plain under a caller's jit.
 
     A concrete ``radius`` (a number or a concrete scalar array) is checked on the host,
     as :func:`radius_query` does.
     """
-    args = (index, queries, radius)
-    traced = any(isinstance(x, jax.core.Tracer) for x in jax.tree.leaves(args))
-    if traced:
-        return _radius_query_nested(index, queries, radius, max_candidates=max_candidates)
-    _check_radius(index, radius)
-    return _radius_query_top(index, queries, radius, max_candidates=max_candidates)
-
-
-def radius_query_ckdtree(
-    points: np.ndarray,
-    expectation: np.ndarray | None,
-    queries: np.ndarray,
-    radius: float,
-    max_candidates: int = 16,
-) -> RadiusResult:
-    """The same query answered by scipy's ``cKDTree.query_ball_point`` (host, numpy): the comparison path."""
-    from scipy.spatial import cKDTree
-
-    pts = np.asarray(points, np.float64).reshape(-1, 3)
-    q = np.asarray(queries, np.float64).reshape(-1, 3)
-    e = np.ones(len(pts)) if expectation is None else np.asarray(expectation, np.float64)
-    m = int(max_candidates)
-    idx = np.full((len(q), m), -1, np.int32)
-    dist = np.full((len(q), m), np.inf, np.float32)
-    ee = np.zeros((len(q), m), np.float32)
-    count = np.zeros(len(q), np.int32)
-    if len(pts):
-        tree = cKDTree(pts)
-        finite = np.all(np.isfinite(q), axis=1)
-        lists = tree.query_ball_point(np.where(finite[:, None], q, 0.0), float(radius))
-        for i, nb in enumerate(lists):
-            if not finite[i] or not nb:
-                continue
-            nb = np.asarray(nb, np.int64)
-            d = np.linalg.norm(pts[nb] - q[i], axis=1)
-            order = np.lexsort((nb, d))[:m]
-            count[i] = len(nb)
-            idx[i, : len(order)] = nb[order]
-            dist[i, : len(order)] = d[order]
-            ee[i, : len(order)] = e[nb[order]]
-    return RadiusResult(idx=idx, dist=dist, expectation=ee, mask=idx >= 0, count=count)
+    if not traced(index, queries, radius):
+        _check_radius(index, radius)
+    return _radius_query_jit(index, queries, radius, max_candidates=max_candidates)

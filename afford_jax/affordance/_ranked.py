@@ -23,30 +23,31 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 import jax_dataclasses as jdc
-from jax import Array
 
-from afford_jax.affordance._grid import _BIG, GridIndex, _point_of, _row_ranges, _slice_rows
+from afford_jax.affordance._grid import INT32_MAX, GridIndex, point_of, row_ranges, slice_rows
 
 
 @jdc.pytree_dataclass
 class RankedResult:
     """Support candidates per query ranked by score E + (1 - dist / radius), best first."""
 
-    idx: Array
+    idx: jax.Array
     """Point indices, -1 pad. Shape: (Q, M)."""
-    score: Array
+    score: jax.Array
     """E + (1 - dist / radius), -inf in padded slots. Shape: (Q, M)."""
-    expectation: Array
+    expectation: jax.Array
     """E of each candidate, 0 in padded slots. Shape: (Q, M)."""
-    mask: Array
+    mask: jax.Array
     """True for real candidates. Shape: (Q, M)."""
 
 
-def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) -> Array:
+def _scores(
+    index: GridIndex, qs: jax.Array, r: jax.Array, start: jax.Array, length: jax.Array
+) -> jax.Array:
     """Score of every slot of the R rows, -inf outside the radius or past a row's end: (Q, R L)."""
     width = index.row_len
-    pts = _slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
-    e = _slice_rows(index.sorted_expectation, start, width)
+    pts = slice_rows(index.sorted_points, start, width)  # (Q, R, 3, L)
+    e = slice_rows(index.sorted_expectation, start, width)
     d2 = (
         (pts[:, :, 0] - qs[:, None, 0:1]) ** 2
         + (pts[:, :, 1] - qs[:, None, 1:2]) ** 2
@@ -59,7 +60,7 @@ def _scores(index: GridIndex, qs: Array, r: Array, start: Array, length: Array) 
     return jnp.where(within, e + (1.0 - d * inv_r), -jnp.inf).reshape(qs.shape[0], -1)
 
 
-def _finish(index: GridIndex, idx: Array, score: Array) -> RankedResult:
+def _finish(index: GridIndex, idx: jax.Array, score: jax.Array) -> RankedResult:
     mask = score > -jnp.inf
     idx = jnp.where(mask, idx, -1)
     n = index.expectation.shape[0]
@@ -86,11 +87,11 @@ def _best(index: GridIndex, qs, r, start, length) -> RankedResult:
 
     def by_slot(_):
         slot = jnp.where(found, code - t, 0.0).astype(jnp.int32)
-        return _point_of(index, start, slot[:, None])[:, 0]
+        return point_of(index, start, slot[:, None])[:, 0]
 
     def by_index(_):
         # Some query has equal best scores: the lowest point index among them, every slot read.
-        pid = _slice_rows(index.sorted_index, start, index.row_len).reshape(score.shape)
+        pid = slice_rows(index.sorted_index, start, index.row_len).reshape(score.shape)
         tie = jnp.where(hit, pid.astype(jnp.float32), jnp.inf)
         return jnp.min(tie, axis=1).astype(jnp.int32)
 
@@ -109,14 +110,14 @@ def _top(index: GridIndex, qs, r, start, length, m: int) -> RankedResult:
     vals, slot = jax.lax.optimization_barrier(jax.lax.top_k(score, k))
     ok = vals > -jnp.inf
     ids = jnp.where(
-        ok, _point_of(index, start, jnp.minimum(slot, index.n_rows * index.row_len - 1)), _BIG
+        ok, point_of(index, start, jnp.minimum(slot, index.n_rows * index.row_len - 1)), INT32_MAX
     )
     neg, ids = jax.lax.sort((-vals, ids), num_keys=2)
     return _finish(index, ids[:, :m], -neg[:, :m])
 
 
 def ranked_query(
-    index: GridIndex, queries: Array, radius: Array | float, max_candidates: int = 8
+    index: GridIndex, queries: jax.Array, radius: jax.Array | float, max_candidates: int = 8
 ) -> RankedResult:
     """The ``max_candidates`` best points within ``radius`` of each query by E + (1 - dist / radius).
 
@@ -133,7 +134,7 @@ def ranked_query(
     q = jnp.asarray(queries, jnp.float32)
     if q.ndim != 2 or q.shape[-1] != 3:
         raise ValueError(f"queries must have shape (Q, 3), got {q.shape}")
-    qs, r, start, length = _row_ranges(index, q, jnp.asarray(radius, jnp.float32))
+    qs, r, start, length = row_ranges(index, q, jnp.asarray(radius, jnp.float32))
     if m == 1 and index.n_rows * index.row_len < (1 << 21):
         return _best(index, qs, r, start, length)
     return _top(index, qs, r, start, length, m)

@@ -31,12 +31,12 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
         build_index,
         make_grid,
         pack_primitives,
-        sample_beliefs_numpy,
         support_affordances,
         yaw_angles,
     )
     from afford_jax.affordance._geometry import next_pow2
     from afford_jax.affordance._sampling import _filter, _sample_beliefs
+    from afford_jax.bench.baselines import sample_beliefs_numpy
 
     ap = AffordanceParams.load()
     bp = ap.belief_params("hand")
@@ -54,7 +54,11 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     fn = jax.jit(pipeline)
     compile_s, run_s, (keep, e) = time_jitted(fn, pa, grid, yaws, bp, lam)
     mask_samples = int(
-        np.asarray(jax.jit(lambda *a: _sample_beliefs(*a, cap).sample)(pa, grid, yaws, bp)).sum()
+        np.asarray(
+            jax.jit(lambda *a: _sample_beliefs(a[0], a[1], a[2], a[3], cap).sample)(
+                pa, grid, yaws, bp
+            )
+        ).sum()
     )
     samples = mask_samples * ap.n_yaw
 
@@ -83,8 +87,8 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     ]  # fmt: skip
 
 
-def _nearest(pts: np.ndarray, q: np.ndarray, nb: list, m: int) -> np.ndarray:
-    nb = np.asarray(nb, np.int64)
+def _nearest(pts: np.ndarray, q: np.ndarray, neighbours: list, m: int) -> np.ndarray:
+    nb = np.asarray(neighbours, np.int64)
     d = np.sum((pts[nb].astype(np.float64) - q) ** 2, axis=1)
     return nb[np.lexsort((nb, d))[:m]]
 
@@ -92,8 +96,8 @@ def _nearest(pts: np.ndarray, q: np.ndarray, nb: list, m: int) -> np.ndarray:
 def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int = 16) -> list[dict]:
     from scipy.spatial import cKDTree
 
+    from afford_jax._jit import CPU_OPTIONS
     from afford_jax.affordance import build_index, radius_query
-    from afford_jax.affordance._grid import CPU_OPTIONS
 
     rng = np.random.default_rng(0)
     side = 20.0 * np.sqrt(n_points / 1_000_000)  # keep the density of the 1M-point case
@@ -108,7 +112,7 @@ def _radius_records(n_points: int, n_queries: int, radius: float = 0.2, m: int =
     # The baseline gets the faster of one worker and all cores (ours runs on all cores), from a
     # probe (after a warm-up, two calls each, alternating); then the two alternate in rounds.
     tree.query_ball_point(q, radius)  # untimed warm-up
-    probe = {1: [], -1: []}
+    probe: dict[int, list[float]] = {1: [], -1: []}
     for _ in range(2):
         for w in probe:
             t0 = time.perf_counter()

@@ -26,6 +26,8 @@ import time
 import numpy as np
 from scipy.spatial import cKDTree
 
+from afford_jax import _quat
+from afford_jax.affordance import SupportCloud
 from afford_jax.collision import field_distances, reference_clearance
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import TUCK
@@ -43,13 +45,6 @@ class _Cloud:
         self.points, self.expectation = points, expectation
 
 
-def _rotate_f32(quat: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The kernel's ``_quat_rotate_rows`` in float32 numpy."""
-    w, xyz = quat[0], quat[1:]
-    t = np.float32(2.0) * np.cross(np.broadcast_to(xyz, v.shape), v)
-    return (v + w * t + np.cross(np.broadcast_to(xyz, v.shape), t)).astype(np.float32)
-
-
 class _Path:
     __slots__ = ("poses", "distance", "logp", "run", "q", "contacts", "beliefs", "roots", "clear")
 
@@ -65,7 +60,7 @@ class ReferencePlanner:
     def __init__(self, env: Environment, model: PoseModel, params: PlannerParams | None = None):
         self.env, self.model, self.params = env, model, params or PlannerParams()
         self.trees = {"hand": cKDTree(env.hand.points), "foot": cKDTree(env.foot.points)}
-        self.clouds = {"hand": env.hand, "foot": env.foot}
+        self.clouds: dict[str, SupportCloud | _Cloud] = {"hand": env.hand, "foot": env.foot}
         self.names = model.names
         self.trans = np.asarray(model.translation.table, np.float32)
         self.validations = 0
@@ -87,8 +82,12 @@ class ReferencePlanner:
         self.clouds["foot"] = _Cloud(footing.points, footing.expectation)
         self.trees["foot"] = cKDTree(footing.points)
         arrays = _model_arrays(self.model, self.params.successors)
-        root7 = self.model.robot.root_pose(np.zeros(3), task.heading)
-        self._offset = _rotate_f32(np.asarray(root7[3:], np.float32), np.asarray(arrays["contact_local"]))
+        # The kernel's rotation of the contact points, in float32 numpy.
+        world_q_root = np.asarray(
+            self.model.robot.root_pose(np.zeros(3), task.heading)[3:], np.float32
+        )
+        contact_root = np.asarray(arrays["contact_local"], np.float32)
+        self._offset = _quat.rotate(world_q_root, contact_root).astype(np.float32)
 
     # -- Algorithm 3 -------------------------------------------------------------------------
     def validate_pose(self, pose: int, distance: float, task: Task):
@@ -157,7 +156,7 @@ class ReferencePlanner:
         if self.collide:
             self.collision_checks += 1
             in_contact = np.asarray(vocab.support[pose], bool)
-            contact = np.zeros((4, 3))
+            contact = np.zeros((len(EE_NAMES), 3))
             for e, ee in enumerate(EE_NAMES):
                 if ee in contacts:
                     contact[e] = contacts[ee]

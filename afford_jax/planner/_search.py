@@ -15,7 +15,7 @@ import os
 import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -23,14 +23,14 @@ import jax_dataclasses as jdc
 import numpy as np
 
 from afford_jax._identity_cache import derived
+from afford_jax._jit import CPU_OPTIONS, KernelJit
 from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_spheres
 from afford_jax.planner._footing import task_footing
-from afford_jax.planner._kernel import KernelData, expand_kernel, unpack
+from afford_jax.planner._kernel import Frontier, KernelData, KernelParams, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.robot import EE_NAMES, limb_chains
-from afford_jax.robot._jit import CPU_OPTIONS, KernelJit
 
 _SCORE_DECIMALS = 5
 
@@ -111,7 +111,7 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
         "pairs": pair_blocks(_pose_spheres(model)),
         "robot": model.robot.arrays,
         "chains": chains,
-        "contact_local": contact.reshape(p, 4, 3),
+        "contact_local": contact.reshape(p, len(EE_NAMES), 3),
         "q": _f32(vocab.q),
         "support": jnp.asarray(np.asarray(vocab.support, dtype=bool)),
         "root_height": _f32(vocab.root_height),
@@ -161,7 +161,7 @@ def kernel_data(
     env: Environment, model: PoseModel, task: Task, params: PlannerParams
 ) -> KernelData:
     """Arrays of the scene, the pose model and the task for the kernels."""
-    root7 = model.robot.root_pose(np.zeros(3), task.heading)
+    world_q_root = model.robot.root_pose(np.zeros(3), task.heading)[3:]
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
@@ -171,7 +171,7 @@ def kernel_data(
         foot_index=task_footing(env, model, task.heading, params.collision_margin).index,
         start=_f32(task.start),
         direction=_f32(task.direction),
-        root_quat=_f32(root7[3:]),
+        root_quat=_f32(world_q_root),
     )
 
 
@@ -196,30 +196,55 @@ _limb_chains_jit = KernelJit(_limb_chains_impl)
 def _pose_chains(arrays, q_poses: np.ndarray):
     """IK tables and contact points of every (configuration pose, end effector): row ``4 * pose + ee``."""
     p = q_poses.shape[0]
-    q = np.repeat(np.asarray(q_poses, np.float32), 4, axis=0)
-    ee = np.tile(np.arange(4, dtype=np.int32), p)
+    q = np.repeat(np.asarray(q_poses, np.float32), len(EE_NAMES), axis=0)
+    ee = np.tile(np.arange(len(EE_NAMES), dtype=np.int32), p)
     return _limb_chains_jit(arrays, q, ee)
 
 
 @dataclass
 class _Nodes:
-    """Search tree in flat lists; node 0 is the start path."""
+    """Search tree in flat lists, one entry per node (a path: its last pose); node 0 is the
+    empty path (<s>)."""
 
-    parent: list[int]
-    pose: list[int]
-    distance: list[float]
-    logp: list[float]
-    run: list[tuple[int, int]]
-    history: list[tuple[int, ...]]
-    q: list[np.ndarray]
-    contact: list[np.ndarray]
-    belief: list[np.ndarray]
-    root: list[np.ndarray]
-    clearance: list[tuple[float, int] | None]
+    parent: list[int] = field(default_factory=list)
+    """The path this one extends by one pose (-1 for node 0)."""
+    pose: list[int] = field(default_factory=list)
+    """Configuration pose id of the path's last pose."""
+    distance: list[float] = field(default_factory=list)
+    """Distance travelled along the path direction, metres."""
+    logp: list[float] = field(default_factory=list)
+    """Log-probability of the path under the n-gram model."""
+    run: list[tuple[int, int]] = field(default_factory=list)
+    """Consecutive poses each hand (LH, RH) has been in contact."""
+    history: list[tuple[int, ...]] = field(default_factory=list)
+    """The n-gram context: the last n - 1 pose ids (padded with -1)."""
+    q: list[np.ndarray | None] = field(default_factory=list)
+    """Joint vector of the validated pose (None for node 0)."""
+    contact: list[np.ndarray | None] = field(default_factory=list)
+    """Support point of each end effector (EE_NAMES order), world frame."""
+    belief: list[np.ndarray | None] = field(default_factory=list)
+    """E(Theta_Support) of each end effector's support point."""
+    root: list[np.ndarray | None] = field(default_factory=list)
+    """World root pose (x, y, z, qw, qx, qy, qz)."""
+    clearance: list[tuple[float, int] | None] = field(default_factory=list)
+    """(clearance, nearest sphere) of the pose, or None."""
 
     def add(
-        self, parent, pose, distance, logp, run, history, q, contact, belief, root, clearance
+        self,
+        *,
+        parent: int,
+        pose: int,
+        distance: float,
+        logp: float,
+        run: tuple[int, int],
+        history: tuple[int, ...],
+        q: np.ndarray | None = None,
+        contact: np.ndarray | None = None,
+        belief: np.ndarray | None = None,
+        root: np.ndarray | None = None,
+        clearance: tuple[float, int] | None = None,
     ) -> int:
+        """Append a node; returns its id."""
         self.parent.append(parent)
         self.pose.append(pose)
         self.distance.append(distance)
@@ -249,7 +274,7 @@ def _stop_reason(
     return None
 
 
-def _validate_task(task: Task, params: PlannerParams) -> None:
+def _validate_task(task: Task) -> None:
     if not (math.isfinite(task.distance) and task.distance > 0):
         raise ValueError(f"distance must be a positive number of metres, got {task.distance!r}")
     if not np.all(np.isfinite(task.start)):
@@ -261,7 +286,7 @@ def plan_path(
 ) -> Plan:
     """Best-first search (Algorithm 1); exact mode for ``params.frontier == 1``, a beam otherwise."""
     params = params or PlannerParams()
-    _validate_task(task, params)
+    _validate_task(task)
     limit = min(
         float(env.hand_index.reach * env.hand_index.cell_size),
         float(env.foot_index.reach * env.foot_index.cell_size),
@@ -282,17 +307,7 @@ def plan_path(
         "ik_iters": params.ik_iters,
         "collide": collide,
     }
-    scal = lambda v: jnp.float32(v)  # noqa: E731
-    traced = tuple(
-        scal(v)
-        for v in (
-            params.max_cand_dist,
-            params.ik_tol,
-            params.ik_damping,
-            params.ik_pace,
-            max(params.collision_margin, 0.0),
-        )
-    )
+    traced = params.kernel_params()
     stats = dict(env.stats)
     stats.update(
         iterations=0,
@@ -320,8 +335,8 @@ def plan_path(
         stats["host_ms_per_iter"] = 1e3 * host_s / max(stats["iterations"], 1)
         stats["validations_per_s"] = stats["validations"] / kernel_s if kernel_s > 0 else 0.0
         stats["collision_links"] = progress.by_link(data.spheres)
-        poses = _trace(nodes, node, model, data.spheres) if node is not None else []
-        logp = nodes.logp[node] if node is not None else None
+        poses = _trace(nodes, node, model, data.spheres) if nodes and node is not None else []
+        logp = nodes.logp[node] if nodes and node is not None else None
         if not found and nodes is not None and reason is not None:
             reason = progress.explain(reason, env, model, data.spheres, task)
         return Plan(
@@ -344,10 +359,11 @@ def plan_path(
             None,
         )
     # Node 0 is the empty path (<s>); its expansion validates the start pose.
-    nodes = _Nodes([], [], [], [], [], [], [], [], [], [], [])
+    nodes = _Nodes()
     nodes.add(
-        -1, bos, 0.0, 0.0, (0, 0), (-1,) * (n_hist - 1) + (bos,), None, None, None, None, None
-    )
+        parent=-1, pose=bos, distance=0.0, logp=0.0, run=(0, 0),
+        history=(-1,) * (n_hist - 1) + (bos,),
+    )  # fmt: skip
     heap: list[tuple[float, int]] = [(0.0, 0)]
     k = params.frontier
     trans = np.asarray(
@@ -406,7 +422,7 @@ def plan_path(
             calls = [_call_arrays(nodes, todo[i : i + width], width, n_hist)
                      for i in range(0, len(todo), width)]  # fmt: skip
             if exe is None:  # shapes are fixed for the whole search: one lookup, not one per call
-                exe, c_s = compiled(expand_kernel, "expand", statics, data, *calls[0], *traced)
+                exe, c_s = compiled(expand_kernel, "expand", statics, data, calls[0], traced)
                 stats["compile_s"] += c_s
             host_s += time.perf_counter() - t_host
             t_kernel = time.perf_counter()
@@ -470,17 +486,17 @@ def plan_path(
                 logp = nodes.logp[parent] + float(ex.step_logp[j, si])
                 step = float(trans[nodes.pose[parent], pose]) if parent else 0.0
                 nid = nodes.add(
-                    parent,
-                    pose,
-                    nodes.distance[parent] + step,
-                    logp,
-                    (int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
-                    nodes.history[parent][1:] + (pose,),
-                    val.q[flat],
-                    val.contact[flat],
-                    val.belief[flat],
-                    val.root[flat],
-                    (float(val.clearance[flat]), int(val.nearest[flat])),
+                    parent=parent,
+                    pose=pose,
+                    distance=nodes.distance[parent] + step,
+                    logp=logp,
+                    run=(int(ex.hand_run[j, si, 0]), int(ex.hand_run[j, si, 1])),
+                    history=nodes.history[parent][1:] + (pose,),
+                    q=val.q[flat],
+                    contact=val.contact[flat],
+                    belief=val.belief[flat],
+                    root=val.root[flat],
+                    clearance=(float(val.clearance[flat]), int(val.nearest[flat])),
                 )
                 progress.reached(nodes.distance[nid], stats["iterations"])
                 heapq.heappush(heap, (heap_key(logp), nid))
@@ -516,8 +532,8 @@ def _shards(params: PlannerParams) -> int:
     return max(1, min(threads, _POOL_THREADS + 1, params.frontier // _MIN_SHARD))
 
 
-def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tuple:
-    """A kernel call's path arrays for ``paths``, padded to ``width``."""
+def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> Frontier:
+    """A kernel call's :class:`Frontier` of ``paths``, padded to ``width``."""
     hist = np.full((width, n_hist), -1, np.int32)
     last = np.zeros(width, np.int32)
     dist = np.zeros(width, np.float32)
@@ -531,13 +547,14 @@ def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> tu
             nodes.run[nid],
             True,
         )
-    return hist, last, dist, run, ok
+    return Frontier(history=hist, last=last, distance=dist, hand_run=run, path_ok=ok)
 
 
-def _expand(exe, data: KernelData, arrays: tuple, traced: tuple, width: int):
+def _expand(exe, data: KernelData, frontier: Frontier, traced: KernelParams, width: int):
     """One kernel call's :class:`Expansion` (numpy arrays)."""
     # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
-    return unpack(*(np.asarray(a) for a in exe(data, *arrays, *traced)), width)
+    ints, floats = (np.asarray(a) for a in exe(data, frontier, traced))
+    return unpack(ints, floats, width)
 
 
 def _nearest_support(points: np.ndarray, start: np.ndarray) -> str:
@@ -576,12 +593,14 @@ def _trace(nodes: _Nodes, node: int, model: PoseModel, spheres) -> list[PlanPose
     for nid in reversed(chain):
         pose = nodes.pose[nid]
         support = [ee for e, ee in enumerate(EE_NAMES) if model.vocab.support[pose, e]]
+        contact, belief, clearance = nodes.contact[nid], nodes.belief[nid], nodes.clearance[nid]
+        assert contact is not None and belief is not None and clearance is not None  # not node 0
         contacts = {
-            ee: (nodes.contact[nid][e].tolist(), float(nodes.belief[nid][e]))
+            ee: (contact[e].tolist(), float(belief[e]))
             for e, ee in enumerate(EE_NAMES)
             if model.vocab.support[pose, e]
         }
-        clear, sphere = nodes.clearance[nid]
+        clear, sphere = clearance
         out.append(
             PlanPose(
                 name=model.names[pose],
@@ -639,7 +658,9 @@ class _Progress:
             from afford_jax.terrain import blockage
 
             # Where the walkable ground ends within a stride of the farthest pose, and why.
-            ahead = blockage(env.task_terrain(task.start[:2]), task.start, task.direction, task.distance)
+            ahead = blockage(
+                env.task_terrain(task.start[:2]), task.start, task.direction, task.distance
+            )
             if ahead is not None and ahead[0] <= self.distance + _BLOCK_AHEAD:
                 out += "; " + ahead[2]
         return out

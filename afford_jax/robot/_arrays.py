@@ -14,6 +14,8 @@ static length ``L`` (the limb joints). Padded slots point at link -1 / joint
 
 from __future__ import annotations
 
+from typing import Any
+
 import jax_dataclasses as jdc
 import numpy as np
 
@@ -80,7 +82,7 @@ class RobotArrays:
 
     def astype(self, dtype) -> RobotArrays:
         """The same arrays with floating fields cast to ``dtype`` (float32 or float64)."""
-        cast = {
+        cast: dict[str, Any] = {
             f: np.asarray(getattr(self, f), dtype=dtype)
             for f in (
                 "origin",
@@ -186,7 +188,7 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
         spec = profile.end_effectors[ee]
         path = list(reversed(ancestors(index[spec.link])[:-1]))
         on_path = {links[i]: i for i in path if jtype[i] != FIXED and qidx[i] < n_q}
-        by_joint = {tree.parent_joint[i].name: i for i in on_path.values()}
+        by_joint = {j.name: i for i in on_path.values() if (j := tree.parent_joint[i]) is not None}
         off = [n for n in spec.chain if n not in by_joint]
         if off:
             raise ValueError(
@@ -200,14 +202,15 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
         limb_joints[ee] = np.array([qidx[i] for i in chain_links], np.int64)
     P = max(len(p) for p in paths)
     L = max(len(v) for v in limb_joints.values())
-    path_link = np.full((4, P), -1, np.int32)
-    path_slot = np.full((4, P), -1, np.int32)
-    chain_q = np.full((4, L), n_q, np.int32)
-    chain_type = np.zeros((4, L), np.int32)
-    chain_axis = np.tile(np.array([0.0, 0.0, 1.0]), (4, L, 1))
-    chain_lower = np.zeros((4, L))
-    chain_upper = np.zeros((4, L))
-    for e in range(len(EE_NAMES)):
+    n_ee = len(EE_NAMES)
+    path_link = np.full((n_ee, P), -1, np.int32)
+    path_slot = np.full((n_ee, P), -1, np.int32)
+    chain_q = np.full((n_ee, L), n_q, np.int32)
+    chain_type = np.zeros((n_ee, L), np.int32)
+    chain_axis = np.tile(np.array([0.0, 0.0, 1.0]), (n_ee, L, 1))
+    chain_lower = np.zeros((n_ee, L))
+    chain_upper = np.zeros((n_ee, L))
+    for e in range(n_ee):
         path_link[e, : len(paths[e])] = paths[e]
         path_slot[e, : len(paths[e])] = slots[e]
         for k, li in enumerate(li for li, s in zip(paths[e], slots[e], strict=False) if s >= 0):
@@ -221,7 +224,7 @@ def build_arrays(tree: UrdfTree, profile: RobotProfile, dtype=np.float32):
             (int(li), int(sl), int(jtype[li]), int(qidx[li]))
             for li, sl in zip(paths[e], slots[e], strict=True)
         )
-        for e in range(4)
+        for e in range(n_ee)
     )
     arrays = RobotArrays(
         parent=tuple(parent),

@@ -28,22 +28,24 @@ the newer fusion emitters produce code 2-4x slower.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
+from afford_jax import _quat
+from afford_jax._jit import KernelJit
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._jit import KernelJit
-from afford_jax.robot._transforms import quat_to_matrix, sincos
+from afford_jax.robot._transforms import sincos
 
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
 
 
-def padded_q(q_bl: jnp.ndarray) -> jnp.ndarray:
+def padded_q(q_bl: jax.Array) -> jax.Array:
     """``q`` batch-last ``(n_q, B)`` with a zero row appended, so index n_q reads 0."""
     return jnp.concatenate([q_bl, jnp.zeros_like(q_bl[:1])], axis=0)
 
 
-def _skew(a: jnp.ndarray) -> jnp.ndarray:
+def _skew(a: jax.Array) -> jax.Array:
     """Cross-product matrices of ``(n, 3)`` vectors. Shape: (n, 3, 3)."""
     z = jnp.zeros_like(a[:, 0])
     x, y, w = a[:, 0], a[:, 1], a[:, 2]
@@ -78,14 +80,14 @@ def _joint_terms(arrays: RobotArrays, dt):
     )
 
 
-def _block(b: int) -> tuple[int, int, int]:
+def batch_blocks(b: int) -> tuple[int, int, int]:
     """(bi, bo, padded batch) of the blocked layout for batch ``b``."""
     bi = _BLOCK if b >= _BLOCK else b
     bp = -(-b // bi) * bi
     return bi, bp // bi, bp
 
 
-def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None):
+def levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
     """World 3x4 transforms, one ``(bo, n, 3, 4, bi)`` array per depth level (base first).
 
     ``q (bp, n_q)`` and ``root (bp, 7)`` with ``bp`` a multiple of the block;
@@ -97,11 +99,11 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
         raise ValueError("FK expects link 0 to be the only root of the tree")
     dt = q.dtype
     bp = q.shape[0]
-    bi, bo, _ = _block(bp)
+    bi, bo, _ = batch_blocks(bp)
     terms = _joint_terms(arrays, dt)  # (4, n_links, 3, 4)
     qb = padded_q(q.T).reshape(-1, bo, bi)  # (n_q + 1, bo, bi)
     rb = root.T.reshape(7, bo, bi)
-    rr = quat_to_matrix(rb[3:7])  # (3, 3, bo, bi)
+    rr = _quat.to_matrix_bl(rb[3:7])  # (3, 3, bo, bi)
     cb = jnp.asarray(arrays.root_from_base, dt)
     # world <- base = [rr | rt] ∘ root_from_base, as a 3x4 (3, 4, bo, bi); unrolled sums
     # (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).
@@ -146,22 +148,22 @@ def _levels_fk(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray, keep=None
     return outs, where
 
 
-def _pad_batch(q: jnp.ndarray, root: jnp.ndarray):
+def pad_batch(q: jax.Array, root: jax.Array):
     b = q.shape[0]
-    _, _, bp = _block(b)
+    _, _, bp = batch_blocks(b)
     if bp != b:
         q = jnp.pad(q, ((0, bp - b), (0, 0)))
         root = jnp.pad(root, ((0, bp - b), (0, 0)))
     return q, root
 
 
-def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _fk_links_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> jax.Array:
     b, n = q.shape[0], arrays.n_links
     if b == 0:
         return jnp.zeros((0, n, 4, 4), q.dtype)
-    q, root = _pad_batch(q, root)
-    bi, bo, bp = _block(b)
-    outs, where = _levels_fk(arrays, q, root)
+    q, root = pad_batch(q, root)
+    bi, bo, bp = batch_blocks(b)
+    outs, where = levels_fk(arrays, q, root)
     order = [li for _, li in sorted((v, li) for li, v in where.items())]  # level order
     y = jnp.concatenate(outs, 1)[:, np.argsort(order)]  # (bo, n_links, 3, 4, bi), link order
     bottom = jnp.array([0.0, 0.0, 0.0, 1.0], q.dtype)[None, None, None, :, None]
@@ -173,7 +175,7 @@ def _fk_links_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jn
 _fk_links = KernelJit(_fk_links_impl)
 
 
-def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
+def fk_links(arrays: RobotArrays, q, root) -> jax.Array:
     """World transforms of all links for ``q (B, n_q)`` and root poses ``root (B, 7)``. Shape: (B, n_links, 4, 4).
 
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.
@@ -182,16 +184,16 @@ def fk_links(arrays: RobotArrays, q, root) -> jnp.ndarray:
     return _fk_links(arrays, jnp.asarray(q, dt), jnp.asarray(root, dt))
 
 
-def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray) -> jnp.ndarray:
+def _contact_points_impl(arrays: RobotArrays, q: jax.Array, root: jax.Array) -> jax.Array:
     b = q.shape[0]
     if b == 0:
         return jnp.zeros((0, len(arrays.paths), 3), q.dtype)
-    q, root = _pad_batch(q, root)
-    _, _, bp = _block(b)
+    q, root = pad_batch(q, root)
+    _, _, bp = batch_blocks(b)
     # Only the end effectors' paths: the static paths name the same links as ee_link.
     ends = [path[-1][0] if path else 0 for path in arrays.paths]
     keep = {0} | {li for path in arrays.paths for li, *_ in path}
-    outs, where = _levels_fk(arrays, q, root, keep)
+    outs, where = levels_fk(arrays, q, root, keep)
     off = jnp.asarray(arrays.ee_offset, q.dtype)
     pts = []
     for e, li in enumerate(ends):
@@ -205,7 +207,7 @@ def _contact_points_impl(arrays: RobotArrays, q: jnp.ndarray, root: jnp.ndarray)
 _contact_points = KernelJit(_contact_points_impl)
 
 
-def contact_points(arrays: RobotArrays, q, root) -> jnp.ndarray:
+def contact_points(arrays: RobotArrays, q, root) -> jax.Array:
     """World contact points of the end effectors (EE_NAMES order) for ``q (B, n_q)``, ``root (B, 7)``. Shape: (B, 4, 3).
 
     Jitted; inside a caller's ``jax.jit`` it is traced into the caller's kernel.

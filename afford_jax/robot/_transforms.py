@@ -9,26 +9,36 @@ vectorises over an axis of length 3 and runs tens of times slower).
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+from typing import cast
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from afford_jax import _quat
 
-def mm(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+
+def _total(terms: Iterable[jax.Array]) -> jax.Array:
+    """``sum(terms)`` (from 0, as the kernels were traced), typed as an array."""
+    return cast(jax.Array, sum(terms))
+
+
+def mm(a: jax.Array, b: jax.Array) -> jax.Array:
     """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
     # Unrolled over k: XLA CPU (jaxlib 0.10.2) miscompiles sum(a[:, :, None] * b[None], 1)
     # once the batch exceeds ~10k elements (wrong values, no error).
-    return sum(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
+    return _total(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
 
 
-def mv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+def mv(a: jax.Array, v: jax.Array) -> jax.Array:
     """Matrix-vector product ``(n, k, *batch) x (k, *batch) -> (n, *batch)``."""
-    return sum(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
+    return _total(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
 
 
-def mtv(a: jnp.ndarray, v: jnp.ndarray) -> jnp.ndarray:
+def mtv(a: jax.Array, v: jax.Array) -> jax.Array:
     """Transposed matrix-vector product ``aᵀ v``: ``(k, n, *batch) x (k, *batch) -> (n, *batch)``."""
-    return sum(a[k] * v[k : k + 1] for k in range(a.shape[0]))
+    return _total(a[k] * v[k : k + 1] for k in range(a.shape[0]))
 
 
 def compose(ra, ta, rb, tb):
@@ -47,7 +57,7 @@ _REDUCE_MAX = 8192.0
 
 
 @jax.custom_jvp
-def sincos(x: jnp.ndarray) -> tuple[jnp.ndarray, jnp.ndarray]:
+def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(sin x, cos x)``; in float32 from polynomials that XLA CPU vectorises.
 
     XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
@@ -84,14 +94,14 @@ def _sincos_jvp(primals, tangents):
     return (s, c), (c * dx, -s * dx)
 
 
-def cross(a: jnp.ndarray, b: jnp.ndarray) -> jnp.ndarray:
+def cross(a: jax.Array, b: jax.Array) -> jax.Array:
     """Cross product of ``(3, *batch)`` vectors."""
     return jnp.stack(
         [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
     )
 
 
-def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
+def rotation_about(axis: jax.Array, angle: jax.Array) -> jax.Array:
     """Rodrigues: rotation by ``angle (*batch)`` about the unit ``axis (3, *batch)``. Shape: (3, 3, *batch)."""
     c, s = jnp.cos(angle), jnp.sin(angle)
     x, y, z = axis[0], axis[1], axis[2]
@@ -105,58 +115,20 @@ def rotation_about(axis: jnp.ndarray, angle: jnp.ndarray) -> jnp.ndarray:
     )
 
 
-def joint_motion(jtype: jnp.ndarray, axis: jnp.ndarray, value: jnp.ndarray):
+def joint_motion(jtype: jax.Array, axis: jax.Array, value: jax.Array):
     """(R, t) of a joint's motion: rotation (type 1) or translation (type 2) by ``value``; identity for 0."""
     angle = jnp.where(jtype == 1, value, 0.0)
     shift = jnp.where(jtype == 2, value, 0.0)
     return rotation_about(axis, angle), axis * shift[None]
 
 
-def quat_to_matrix(quat: jnp.ndarray) -> jnp.ndarray:
-    """Rotation of quaternions ``(4, *batch)`` = (w, x, y, z), normalised first. Shape: (3, 3, *batch)."""
-    n2 = quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3]
-    ok = n2 > 0
-    # Double where: a zero quaternion reads as identity and keeps gradients finite.
-    inv = jnp.where(ok, 1.0 / jnp.sqrt(jnp.where(ok, n2, 1.0)), 0.0)
-    w = jnp.where(ok, quat[0] * inv, 1.0)
-    x, y, z = quat[1] * inv, quat[2] * inv, quat[3] * inv
-    return jnp.stack(
-        [
-            jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
-            jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
-            jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
-        ]
-    )
-
-
-def pose_to_rt(pose_bl: jnp.ndarray):
+def pose_to_rt(pose_bl: jax.Array):
     """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
-    return quat_to_matrix(pose_bl[3:7]), pose_bl[:3]
+    return _quat.to_matrix_bl(pose_bl[3:7]), pose_bl[:3]
 
 
-def safe_norm(v: jnp.ndarray) -> jnp.ndarray:
+def safe_norm(v: jax.Array) -> jax.Array:
     """Euclidean norm over the first axis with a finite gradient at 0."""
     n2 = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
     pos = n2 > 0
     return jnp.where(pos, jnp.sqrt(jnp.where(pos, n2, 1.0)), 0.0)
-
-
-def matrix_to_quat_np(r: np.ndarray) -> np.ndarray:
-    """Host: unit quaternion (w, x, y, z) of a rotation matrix (Shepperd's method), w >= 0."""
-    m = np.asarray(r, dtype=float)
-    tr = np.trace(m)
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
-    else:
-        i = int(np.argmax(np.diag(m)))
-        j, k = (i + 1) % 3, (i + 2) % 3
-        s = 2.0 * np.sqrt(1.0 + m[i, i] - m[j, j] - m[k, k])
-        q = [0.0, 0.0, 0.0, 0.0]
-        q[0] = (m[k, j] - m[j, k]) / s
-        q[1 + i] = 0.25 * s
-        q[1 + j] = (m[j, i] + m[i, j]) / s
-        q[1 + k] = (m[k, i] + m[i, k]) / s
-    q = np.array(q)
-    q = q / np.linalg.norm(q)
-    return q if q[0] >= 0 else -q

@@ -17,6 +17,7 @@ import open3d as o3d
 
 from afford_jax.scene._mesh import build_scene_mesh
 from afford_jax.scene._scenario import Scenario, SensorConfig
+from afford_jax.scene._voxels import voxel_down_sample
 
 
 @dataclass(frozen=True)
@@ -85,9 +86,7 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
             along = (c - start) @ d
             lat = (c - start) @ left
             foot = start + d * along  # the point's foot on the path line
-            eye = np.array(
-                [foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)]
-            )
+            eye = np.array([foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)])
             yaw = h + (90.0 if lat >= 0 else -90.0)
             dz = eye[2] - (base + t.height)
             pitch = math.degrees(math.atan2(dz, max(abs(lat), 1e-3)))
@@ -119,7 +118,7 @@ def _hallway_span(scenario: Scenario, margin: float) -> tuple[float, float] | No
     return (lo, hi) if lo <= hi else None
 
 
-def _rays(view: View, s: SensorConfig) -> tuple[np.ndarray, np.ndarray]:
+def _rays(view: View, s: SensorConfig) -> np.ndarray:
     """Unit ray directions of one view in the world frame, row-major pixels. Shape: (H*W, 3)."""
     fx = (s.width / 2) / math.tan(math.radians(s.fov_deg[0]) / 2)
     fy = (s.height / 2) / math.tan(math.radians(s.fov_deg[1]) / 2)
@@ -135,8 +134,9 @@ def _raycasting_scene(scenario: Scenario) -> o3d.t.geometry.RaycastingScene:
     mesh = build_scene_mesh(scenario)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(
-        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
-        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+        # open3d's stubs list no numpy overload of Tensor(); it takes numpy arrays.
+        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),  # type: ignore[call-overload]
+        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),  # type: ignore[call-overload]
     )
     return scene
 
@@ -164,7 +164,7 @@ def capture_views(
         rays = np.concatenate([np.broadcast_to(view.origin, dirs.shape), dirs], 1).astype(
             np.float32
         )
-        ans = scene.cast_rays(o3d.core.Tensor(rays))
+        ans = scene.cast_rays(o3d.core.Tensor(rays))  # type: ignore[call-overload]
         t = ans["t_hit"].numpy().astype(np.float64)
         n = ans["primitive_normals"].numpy().astype(np.float64)
         # Draw all random numbers for every pixel so the stream does not depend on hits.
@@ -186,31 +186,6 @@ def capture_views(
         pts = view.origin + dirs * t_noisy[:, None]
         clouds.append(pts[valid])
     return clouds
-
-
-def voxel_down_sample(points: np.ndarray, voxel: float) -> np.ndarray:
-    """Mean point per occupied voxel of side ``voxel``, in voxel-key order (deterministic)."""
-    pts, _, _ = _voxel_means(np.asarray(points, dtype=np.float64), voxel)
-    return pts
-
-
-def _voxel_means(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Voxel means, per input point the index of its voxel, and each voxel's integer grid key.
-    Shapes: (M, 3), (N,), (M, 3)."""
-    if not voxel > 0:
-        raise ValueError(f"voxel size must be positive, got {voxel}")
-    keys = np.floor((points - points.min(0)) / voxel).astype(np.int64)
-    dims = keys.max(0) + 1
-    flat = (keys[:, 0] * dims[1] + keys[:, 1]) * dims[2] + keys[:, 2]
-    codes, inv, counts = np.unique(flat, return_inverse=True, return_counts=True)
-    inv = inv.reshape(-1)
-    out = np.empty((counts.shape[0], 3))
-    for k in range(3):
-        out[:, k] = np.bincount(inv, weights=points[:, k], minlength=counts.shape[0]) / counts
-    ijk = np.stack(
-        [codes // (dims[1] * dims[2]), (codes // dims[2]) % dims[1], codes % dims[2]], axis=1
-    )
-    return out, inv, ijk
 
 
 def capture(

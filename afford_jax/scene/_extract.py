@@ -33,8 +33,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import ConvexHull, QhullError, cKDTree
 
-from afford_jax.scene._capture import _voxel_means
 from afford_jax.scene._primitive import Primitive
+from afford_jax.scene._voxels import voxel_means
 
 # Default inlier distance: at least _MIN_DISTANCE, and _NOISE_FACTOR times the surface noise.
 _MIN_DISTANCE = 0.02
@@ -188,6 +188,7 @@ def _min_area_rect(hull_uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         area = ext[0] * ext[1]
         if best is None or area < best[0] - 1e-12:
             best = (area, d, e, ext)
+    assert best is not None  # a hull has edges
     _, d, e, ext = best
     return (d, ext) if ext[0] >= ext[1] else (e, ext[::-1])
 
@@ -210,9 +211,7 @@ def _boundary(uv: np.ndarray, hull: str, concave_ratio: float) -> np.ndarray | N
     return poly
 
 
-def _primitive(
-    pts, normal, src_idx, hull, concave_ratio, view_ref, horizontal_cos
-) -> Primitive | None:
+def _primitive(pts, src_idx, hull, concave_ratio, view_ref, horizontal_cos) -> Primitive | None:
     c, n = _fit_plane(pts)
     if abs(n[2]) >= horizontal_cos:
         n = n if n[2] > 0 else -n  # horizontal patches face up
@@ -278,7 +277,7 @@ def extract_primitives(
     for name, val in (("voxel", voxel), ("distance", distance), ("angle_deg", angle_deg)):
         if val is None and name in ("voxel", "distance"):
             continue
-        if not (np.isfinite(val) and val > 0):
+        if val is None or not (np.isfinite(val) and val > 0):
             raise ValueError(f"{name} must be a positive number, got {val}")
     if hull not in ("convex", "concave"):
         raise ValueError(f"hull must be 'convex' or 'concave', got {hull!r}")
@@ -294,15 +293,15 @@ def extract_primitives(
     tree = None  # KD-tree of the voxel means, for the spacing and noise estimates
     if voxel is None:
         voxel = _VOXEL
-        pts, inv, ijk = _voxel_means(pts_in, voxel)
+        pts, inv, ijk = voxel_means(pts_in, voxel)
         tree = _tree(pts)
         spacing = _spacing(tree)
         if spacing > _SPARSE * voxel:
             voxel = _SPARSE_GROW * spacing
-            pts, inv, ijk = _voxel_means(pts_in, voxel)
+            pts, inv, ijk = voxel_means(pts_in, voxel)
             tree = None
     else:
-        pts, inv, ijk = _voxel_means(pts_in, voxel)
+        pts, inv, ijk = voxel_means(pts_in, voxel)
     m = pts.shape[0]
     if m < 3:
         raise ValueError(
@@ -366,7 +365,7 @@ def extract_primitives(
         comp = _components(ijk[sel])
         counts = np.bincount(comp)
         kept = 0
-        for k in np.nonzero(counts >= min_points)[0]:
+        for k in np.nonzero(counts >= min_points)[0].tolist():
             vox = sel[comp == k]
             if _minor_width(pts[vox]) < 2.0 * voxel:
                 continue  # a strip (edge, leg face) is not a support surface: counts as a miss
@@ -384,9 +383,9 @@ def extract_primitives(
     order = np.argsort(pt_label, kind="stable")  # source points grouped by patch, ascending index
     bounds = np.searchsorted(pt_label[order], np.arange(len(found) + 1))
     prims: list[Primitive] = []
-    for k, (vox, n_b) in enumerate(found):
+    for k, (vox, _) in enumerate(found):
         src = order[bounds[k] : bounds[k + 1]]
-        p = _primitive(pts[vox], n_b, src, hull, concave_ratio, view_ref, horizontal_cos)
+        p = _primitive(pts[vox], src, hull, concave_ratio, view_ref, horizontal_cos)
         if p is not None and p.extents[1] >= 2.0 * voxel:
             prims.append(p)
     prims.sort(key=lambda p: (-p.n_inliers, float(p.centroid[2])))
@@ -422,7 +421,7 @@ def cloud_spacing(points) -> float:
 
     :func:`extract_primitives` grows its default voxel with it.
     """
-    pts, _, _ = _voxel_means(_check_points(points), _VOXEL)
+    pts, _, _ = voxel_means(_check_points(points), _VOXEL)
     return _spacing(_tree(pts))
 
 
@@ -456,7 +455,7 @@ def surface_noise(points, *, voxel: float = 0.03, knn: int = 16) -> float:
     pts_in = _check_points(points)
     if not (np.isfinite(voxel) and voxel > 0):
         raise ValueError(f"voxel must be a positive number, got {voxel}")
-    pts, _, _ = _voxel_means(pts_in, voxel)
+    pts, _, _ = voxel_means(pts_in, voxel)
     if pts.shape[0] < 3:
         raise ValueError(
             f"only {pts.shape[0]} voxels of {voxel} m are occupied; at least 3 are needed"
