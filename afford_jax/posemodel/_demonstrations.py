@@ -86,6 +86,7 @@ def _stair_walk(rng, body, name, rate_hz, length) -> DemoTargets:
         frames = int(d.contact[:, :2].any(axis=1).sum())
         if frames > best_frames:
             best, best_frames = d, frames
+    assert d is not None  # MAX_HALLWAY_DRAWS >= 1
     return d if best is None else best
 
 
@@ -124,8 +125,8 @@ def _fits(d: DemoTargets) -> bool:
         if k > before + FIRST_GRASP_LANDING:
             return False
         first = min(first, k)
-    held = d.contact[lands[first:-3], :2].any(axis=1)
-    return first < len(lands) and int((~held).sum()) <= FREE_LANDINGS
+    held_late = d.contact[lands[first:-3], :2].any(axis=1)
+    return first < len(lands) and int((~held_late).sum()) <= FREE_LANDINGS
 
 
 def _supported_walk(rng, body, name, rate_hz, length) -> DemoTargets:
@@ -148,6 +149,7 @@ def _supported_walk(rng, body, name, rate_hz, length) -> DemoTargets:
         frames = int(d.contact[:, :2].any(axis=1).sum())
         if frames > best_frames:
             best, best_frames = d, frames
+    assert best is not None  # MAX_HALLWAY_DRAWS >= 1
     return best
 
 

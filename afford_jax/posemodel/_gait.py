@@ -299,8 +299,8 @@ def generate_walk(
     # Hand supports: planned first, because the demonstrator crouches to reach a surface.
     # Grasps from the first steps to the last one (the closing step lets go).
     walk_window = (t_stand0 + t_settle + 0.2, t_walk_end)
-    lands = {f: [] for f in (LF, RF)}  # first contact frame after each swing, per foot
-    lifts = {f: [] for f in (LF, RF)}  # first swing frame, per foot
+    lands: dict[int, list[int]] = {f: [] for f in (LF, RF)}  # first contact after each swing
+    lifts: dict[int, list[int]] = {f: [] for f in (LF, RF)}  # first swing frame, per foot
     for foot, t0, *_ in steps:
         k_lift = int(np.argmax((times > t0) & ~contact[:, foot]))
         k_land = k_lift + int(np.argmax(contact[k_lift:, foot]))

@@ -76,7 +76,7 @@ class Hallway:
         x1 = np.r_[g[1:, 0], np.inf]
         return np.c_[x0, x1, g[:, 1]]
 
-    def ground_at(self, x: np.ndarray) -> np.ndarray:
+    def ground_at(self, x: np.ndarray | float) -> np.ndarray:
         """Ground height under positions ``x`` along the path (any shape)."""
         x = np.asarray(x, dtype=np.float64)
         if not self.ground:
@@ -84,7 +84,7 @@ class Hallway:
         g = np.asarray(self.ground, dtype=np.float64)
         return g[np.clip(np.searchsorted(g[:, 0], x, side="right") - 1, 0, len(g) - 1), 1]
 
-    def ground_max_near(self, x: np.ndarray, reach: float) -> np.ndarray:
+    def ground_max_near(self, x: np.ndarray | float, reach: float) -> np.ndarray:
         """Highest ground within ``reach`` of positions ``x`` along the path."""
         x = np.asarray(x, dtype=np.float64)
         out = self.ground_at(x)
@@ -176,9 +176,9 @@ def random_stair_hallway(
     sign = 1.0 if rng.uniform() < 0.5 else -1.0
     x_first = float(rng.uniform(1.0, 1.8))
     z0 = 0.0 if sign > 0 else n * rise
-    ground = [(-np.inf, z0)] + [(x_first + i * run, z0 + sign * (i + 1) * rise) for i in range(n)]
-    ground = tuple((float(x), float(z)) for x, z in ground)
-    return _stair_support(rng, Hallway(length, (), ground), support)
+    levels = [(-np.inf, z0)] + [(x_first + i * run, z0 + sign * (i + 1) * rise) for i in range(n)]
+    steps = tuple((float(x), float(z)) for x, z in levels)
+    return _stair_support(rng, Hallway(length, (), steps), support)
 
 
 def _stair_support(rng: np.random.Generator, hallway: Hallway, support: bool) -> Hallway:

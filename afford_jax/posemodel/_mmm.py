@@ -55,17 +55,25 @@ def _parse(path: Path):
     name = motion.get("name", path.stem)
     t, pos, rpy, qs = [], [], [], []
     if root.get("version", "").startswith("2"):
-        sensors = motion.find("Sensors")
-        sensors = [] if sensors is None else list(sensors)
+        found = motion.find("Sensors")
+        sensors = [] if found is None else list(found)
         pose = [s for s in sensors if s.get("type") == "ModelPose"]
         kin = [s for s in sensors if s.get("type") == "Kinematic"]
         if not pose or not kin:
             raise ValueError(f"{path}: MMM 2.0 motion needs ModelPose and Kinematic sensors")
-        joints = [j.get("name") for k in kin for j in k.find("Configuration").findall("Joint")]
+        joints = []
+        for k in kin:
+            conf = k.find("Configuration")
+            if conf is None:
+                raise ValueError(f"{path}: a Kinematic sensor has no Configuration")
+            joints += [j.get("name") for j in conf.findall("Joint")]
         pose_m = pose[0].find("Measurements")
         pose_ms = (pose_m if pose_m is not None else pose[0]).findall("Measurement")
         for m in pose_ms:
-            t.append(float(m.get("timestep")))
+            stamp = m.get("timestep")
+            if stamp is None:
+                raise ValueError(f"{path}: a ModelPose measurement has no timestep")
+            t.append(float(stamp))
             pos.append(_floats(m.find("RootPosition"), "RootPosition", path))
             rpy.append(_floats(m.find("RootRotation"), "RootRotation", path))
         per_sensor = []

@@ -82,12 +82,13 @@ def stair_phases(an: MotionAnalysis, foot_z: np.ndarray) -> list[bool]:
 
 def tokens_and_transitions(
     vocab, motions, analyses, foot_z: np.ndarray | None = None
-) -> tuple[list[list[str]], list[tuple[str, str, float]]]:
+) -> tuple[list[list[str]], list[tuple[str, str, float, float]]]:
     """Token sentences of analysed motions, and their ``(prev, next, displacement, rise)``.
 
     With ``foot_z`` (the resting feet's contact heights), a phase on a change of level is
     classified among the vocabulary's stair poses, any other among its level poses."""
-    sentences, transitions = [], []
+    sentences: list[list[str]] = []
+    transitions: list[tuple[str, str, float, float]] = []
     for _motion, an in zip(motions, analyses, strict=False):
         where = None if foot_z is None else stair_phases(an, foot_z)
         toks, src = phase_tokens(vocab, an.phases, an.ee_rel, where)

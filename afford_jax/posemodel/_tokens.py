@@ -54,6 +54,7 @@ def phase_tokens(
     tokens: list[str] = []
     source: list[int] = []
     for i, ph in enumerate(phases):
+        tok: str | None
         where = None if on_stairs is None else bool(on_stairs[i])
         if (i == 0 or i == len(phases) - 1) and ph.support == "LFRF":
             tok = NEUTRAL_POSE

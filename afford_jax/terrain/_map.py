@@ -327,7 +327,9 @@ def task_terrain(layers: TerrainLayers, start_xy: np.ndarray) -> TaskTerrain:
         h = np.where(mine, layers.height, -np.inf).max(axis=2)
         h = np.where(np.isfinite(h), h, np.nan)
         size = 2 * int(round(SWING_REACH / layers.cell)) + 1
-        top = ndimage.maximum_filter(np.nan_to_num(h, nan=-np.inf), size=size, mode="constant", cval=-np.inf)
+        top = ndimage.maximum_filter(
+            np.nan_to_num(h, nan=-np.inf), size=size, mode="constant", cval=-np.inf
+        )
         top = np.where(np.isfinite(top), top, np.nan)
     else:
         h = np.full((ny, nx), np.nan)
@@ -342,9 +344,11 @@ def task_terrain(layers: TerrainLayers, start_xy: np.ndarray) -> TaskTerrain:
         inv_cell=jnp.asarray(1.0 / layers.cell, jnp.float32),
         dims=jnp.asarray([nx, ny], jnp.int32),
     )
-    out = TaskTerrain(layers=layers, component=comp, height=h, swing=top, start_z=math.nan, map=tmap)
+    out = TaskTerrain(
+        layers=layers, component=comp, height=h, swing=top, start_z=math.nan, map=tmap
+    )
     z = float(out.at(np.asarray(start_xy, float)[:2]))
-    if not math.isfinite(z) and comp >= 0:
+    if not math.isfinite(z) and comp >= 0 and best is not None:
         z = float(layers.height[best[2], best[1], 0])
     return TaskTerrain(layers=layers, component=comp, height=h, swing=top, start_z=z, map=tmap)
 
@@ -417,9 +421,15 @@ def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, dis
     inside = (ij[..., 0] >= 0) & (ij[..., 0] < nx) & (ij[..., 1] >= 0) & (ij[..., 1] < ny)
     ix, iy = np.where(inside, ij[..., 0], 0), np.where(inside, ij[..., 1], 0)
     lab = lay.label[iy, ix]  # (S, 7, LAYERS)
-    area = np.bincount(lay.label[lay.label >= 0].ravel()) * lay.cell**2 if (lay.label >= 0).any() else np.zeros(1)
+    area = (
+        np.bincount(lay.label[lay.label >= 0].ravel()) * lay.cell**2
+        if (lay.label >= 0).any()
+        else np.zeros(1)
+    )
     big = (lab >= 0) & (area[np.maximum(lab, 0)] >= _STEP_AREA)
-    other = np.where(inside[..., None] & big & (lab != terrain.component), lay.height[iy, ix], np.nan)
+    other = np.where(
+        inside[..., None] & big & (lab != terrain.component), lay.height[iy, ix], np.nan
+    )
     steep = np.where(inside, lay.steep[iy, ix], 0.0).max(axis=1)  # (S,)
     z = terrain.start_z
     where = lambda i: f"{s[i]:.2f} m along the path"  # noqa: E731
@@ -435,18 +445,30 @@ def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, dis
         if len(dz) and abs(dz).min() < _GROUND_REACH:  # ground the legs meet: a step, a drop
             k = int(np.argmin(np.abs(dz)))
             kind = "rises" if dz[k] > 0 else "drops"
-            return float(s[i]), ("rise" if dz[k] > 0 else "drop"), (
-                f"the ground {kind} {abs(dz[k]):.3f} m at {where(i)}: steps of at most "
-                f"max_rise={lay.max_rise:.3f} m can be climbed"
+            return (
+                float(s[i]),
+                ("rise" if dz[k] > 0 else "drop"),
+                (
+                    f"the ground {kind} {abs(dz[k]):.3f} m at {where(i)}: steps of at most "
+                    f"max_rise={lay.max_rise:.3f} m can be climbed"
+                ),
             )
         if steep[i] > 0:
-            return float(s[i]), "slope", (
-                f"the ground at {where(i)} is inclined {steep[i]:.0f} deg: slopes of at most "
-                f"max_incline_deg={lay.max_incline_deg:.0f} can be walked"
+            return (
+                float(s[i]),
+                "slope",
+                (
+                    f"the ground at {where(i)} is inclined {steep[i]:.0f} deg: slopes of at most "
+                    f"max_incline_deg={lay.max_incline_deg:.0f} can be walked"
+                ),
             )
         if run * step >= _GAP:
             i0 = i - run + 1
-            return float(s[i0]), "gap", (
-                f"no walkable ground seen at {where(i0)} (a gap, or ground the capture did not see)"
+            return (
+                float(s[i0]),
+                "gap",
+                (
+                    f"no walkable ground seen at {where(i0)} (a gap, or ground the capture did not see)"
+                ),
             )
     return None
