@@ -1,9 +1,10 @@
 """Execute the notebooks into HTML (``make notebooks``): ``python notebooks/render.py [OUT_DIR]``.
 
 Each notebook runs top to bottom in a fresh kernel, in a scratch folder of its own, with a headless
-matplotlib backend unless ``MPLBACKEND`` says otherwise; the rendered HTML (and the executed
-notebook, for inspection) goes to OUT_DIR (default ``build/notebooks``, not committed), with
-``timings.json``: seconds per notebook. The committed notebooks keep no outputs.
+matplotlib backend unless ``MPLBACKEND`` says otherwise, and imports this checkout's ``afford_jax``
+(the repository root goes first on the kernel's ``PYTHONPATH``). The rendered HTML (and the
+executed notebook, for inspection) goes to OUT_DIR (default ``build/notebooks``, not committed),
+with ``timings.json``: seconds per notebook. The committed notebooks keep no outputs.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import nbformat
 from nbclient import NotebookClient
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 NOTEBOOKS = sorted(HERE.glob("[0-9][0-9]_*.ipynb"))
 
 
@@ -26,6 +28,11 @@ def execute(path: Path, workdir: Path, timeout: int = 600):
     """Run notebook ``path`` in ``workdir``; returns the executed notebook and its wall time (s)."""
     nb = nbformat.read(path, as_version=4)
     os.environ.setdefault("MPLBACKEND", "Agg")  # the kernel inherits it; figures still show inline
+    # The kernel starts in a scratch folder: it imports this checkout's afford_jax, not whichever
+    # one the environment has installed (a venv shared by several checkouts).
+    paths = os.environ.get("PYTHONPATH", "").split(os.pathsep)
+    if str(ROOT) not in paths:
+        os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT), *filter(None, paths)])
     t0 = time.perf_counter()
     NotebookClient(
         nb, timeout=timeout, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}

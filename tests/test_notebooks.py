@@ -89,3 +89,16 @@ def test_make_notebooks_writes_one_html_per_notebook(rendered):
         assert "<html" in html and ("data:image/png;base64" in html or "Plotly.newPlot" in html)
     assert (out / "timings.json").exists()
     assert "notebooks/render.py" in (ROOT / "Makefile").read_text()
+
+
+def test_kernel_imports_this_checkout(tmp_path):
+    # The notebooks run in scratch folders; their kernel must import the afford_jax next to them,
+    # not one installed from another checkout of the repository.
+    nb = nbformat.v4.new_notebook(
+        cells=[nbformat.v4.new_code_cell("import afford_jax\nprint(afford_jax.__file__)")]
+    )
+    path = tmp_path / "which.ipynb"
+    nbformat.write(nb, path)
+    out, _ = render.execute(path, tmp_path)
+    printed = "".join(o.get("text", "") for o in out.cells[0].outputs).strip()
+    assert Path(printed).resolve().is_relative_to(ROOT.resolve()), printed
