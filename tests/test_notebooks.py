@@ -27,7 +27,7 @@ def _code(nb):
 
 
 def test_every_notebook_exists():
-    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "05", "06"]
+    assert [p.name[:2] for p in NOTEBOOKS] == ["01", "02", "03", "04", "05", "06", "07"]
     assert [Path(p).name for p in render.NOTEBOOKS] == [p.name for p in NOTEBOOKS]
 
 
