@@ -46,7 +46,7 @@ notebooks: setup
 	MPLBACKEND=Agg $(BIN)/python notebooks/render.py build/notebooks
 
 lint: setup
-	$(BIN)/ruff check afford_jax tests benchmarks
+	$(BIN)/ruff check afford_jax tests benchmarks notebooks
 
 check: lint test-fast
 
