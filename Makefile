@@ -46,7 +46,7 @@ notebooks: setup
 	MPLBACKEND=Agg $(BIN)/python notebooks/render.py build/notebooks
 
 lint: setup
-	$(BIN)/ruff check afford_jax tests benchmarks
+	$(BIN)/ruff check afford_jax tests benchmarks notebooks
 	$(BIN)/ruff format --check afford_jax tests benchmarks
 
 # mypy over the package ([tool.mypy] in pyproject.toml).
