@@ -4,9 +4,8 @@ Nothing here runs at import: a program that imports afford_jax keeps JAX's defau
 calls :func:`configure` (what it sets and why: its docstring). The ``afford-jax`` command calls
 it before a verb runs; a notebook or a program calls it first, before any JAX computation.
 
-Inline dispatch, measured: replayed expansion-kernel calls of a search (scenario_1a, 2 m,
-frontier 8; best of three), asynchronous against inline: 500 against 578 calls/s from one
-thread, 898 against 1,510 from two, 1,229 against 1,533 from four.
+Inline dispatch serves more replayed expansion-kernel calls per second than asynchronous
+dispatch, from one thread and from several (docs/measurements.md, "Figures moved from the code").
 """
 
 from __future__ import annotations

@@ -54,14 +54,15 @@ _PAD = 1e9
 _MAX_SLOTS = 1 << 26
 _MAX_CELLS = 1 << 24
 INT32_MAX = np.iinfo(np.int32).max
-# Queries per chunk of a large batch (measured on 2 CPU cores: 2-3x faster than one big gather).
+# Queries per chunk of a large batch (faster than one big gather on 2 CPU cores;
+# docs/measurements.md).
 _CHUNK = 256
 # x-cells per cell_size: a row's range then covers [qx - r, qx + r] plus at most one x-cell.
 _X_SPLIT = 4
 _WINDOW = 2 * _X_SPLIT + 1  # x-cells that [qx - r, qx + r] can meet, r <= cell_size
 # (dy, dz) of the 9 neighbour rows, the query's own row first, then the sides, then the corners:
-# top_k's heap then fills with near points early and fewer later ones replace them (5-8 % less
-# time for the query than in grid order, same answers).
+# top_k's heap then fills with near points early and fewer later ones replace them (less time
+# for the query than in grid order, same answers; docs/measurements.md).
 _ROWS = np.array(
     [(0, 0), (0, -1), (-1, 0), (1, 0), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)], np.int32
 )

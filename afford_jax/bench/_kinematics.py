@@ -6,8 +6,8 @@ configurations within the limits; ours is ``fk_links``, the baseline
 baseline's torch thread count comes from a short probe (the faster of 1 and
 all threads); then the two are timed in alternating rounds
 (:func:`~afford_jax.bench.time_interleaved`): timed one after the other, the
-second ran up to 1.6x slower while the first one's threads still held the
-cores.
+second ran slower while the first one's threads still held the cores
+(docs/measurements.md, "Figures moved from the code").
 
 IK (``benchmark="ik"``): position-only limb IK for one arm (LH) and one leg
 (LF). Targets are FK of random limb configurations within the limits (the rest
@@ -54,7 +54,7 @@ _RESTARTS = 3  # ours: unconverged lanes restart up to 3 times (the baseline kee
 # at their pace stop early, which costs some success; both records give it).
 _PACES = (0.0, 8.0)
 _LIMBS = ("LH", "LF")
-_IK_ROUNDS = 3  # alternating rounds of ours and the baseline (a baseline call at 16384 takes ~3 s)
+_IK_ROUNDS = 3  # alternating rounds of ours and the baseline (a baseline call at 16384: seconds)
 _PK_IK_MAX = 16384  # largest batch the eager baseline IK runs in full (beyond it: a subset)
 
 

@@ -54,9 +54,9 @@ _OUTLIER_DENSE_MAX = 1 << 25
 # Nodes per kd-tree query batch (bounds the host memory of node coordinates to ~24 MB).
 _QUERY_CHUNK = 1 << 20
 # Lookups of more points than this run in chunks of this many (lax.map), so that a chunk's
-# gathered corner rows stay in cache. Measured on 2 shared CPU cores, C = 2 (M points/s, chunks
-# of 8k / 32k / 64k / none): 25.6k points 15 / 21 / 21 / 22; 128k: 11 / 13 / 15 / 16;
-# 3.3M: 10 / 13 / 12 / 8.
+# gathered corner rows stay in cache: on 2 CPU cores, chunks keep lookups of millions of points
+# faster than one gather and cost little for fewer points (docs/measurements.md, "Figures
+# moved from the code").
 LOOKUP_CHUNK = 1 << 16
 # Corner (bx, by, bz) of each of the 8 gathered rows, z fastest.
 _CORNERS = np.array([[i >> 2 & 1, i >> 1 & 1, i & 1] for i in range(8)], np.int32)

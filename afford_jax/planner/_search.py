@@ -69,8 +69,8 @@ def compiled(fn, name: str, statics: dict, *args):
         if exe is not None:
             return exe, 0.0
         t0 = time.perf_counter()
-        # XLA CPU's classic loop emitters: 10-25 % faster expansion calls (replayed calls of
-        # scenario_1a at frontier 1 and 8); results agree with the fusion emitters to 1e-7.
+        # XLA CPU's classic loop emitters: faster expansion calls, results equal to the fusion
+        # emitters' within 1e-7 (figures: docs/measurements.md, "Against the issue targets").
         options = CPU_OPTIONS if jax.default_backend() == "cpu" else None
         exe = fn.lower(*args, **statics).compile(compiler_options=options)
         _COMPILED[key] = exe
@@ -185,11 +185,11 @@ def _terrain_map(env: Environment, task: Task):
 
 def _limb_chains_impl(arrays, q, ee):
     chains = limb_chains(arrays, q, ee)
-    return chains, chains.contact()  # one jit: the contact points op by op took seconds
+    return chains, chains.contact()  # one jit: the contact points op by op are slow
 
 
-# Once per pose model: XLA CPU's classic emitters compile it in about half the time (first plan
-# of a fresh process: 1.9 s against 2.8 s for tracing and compiling, bitwise the same tables).
+# Once per pose model: XLA CPU's classic emitters compile it faster, with bitwise the same
+# tables (docs/measurements.md, "Figures moved from the code").
 _limb_chains_jit = KernelJit(_limb_chains_impl)
 
 
@@ -519,10 +519,9 @@ def _pool() -> ThreadPoolExecutor:
         return _POOL
 
 
-# A shard of fewer paths costs nearly as much as a call of the whole frontier. Replayed frontier
-# calls on two cores, two halves at once against the whole call (benchmarks/replay_frontier.py
-# --halves): 1.01x faster for frontiers of 8 paths, 1.42x for 16, 1.43x for 32, 1.68x for 64,
-# 1.77x for 128.
+# A shard of fewer paths costs nearly as much as a call of the whole frontier: two halves at
+# once gain nothing over the whole call for frontiers of 8 paths, more for larger ones
+# (benchmarks/replay_frontier.py --halves; docs/measurements.md, "Frontier shards").
 _MIN_SHARD = 8
 
 
@@ -552,7 +551,8 @@ def _call_arrays(nodes: _Nodes, paths: list[int], width: int, n_hist: int) -> Fr
 
 def _expand(exe, data: KernelData, frontier: Frontier, traced: KernelParams, width: int):
     """One kernel call's :class:`Expansion` (numpy arrays)."""
-    # np.asarray, not jax.device_get: on CPU the latter costs ~80 us a call, this ~10.
+    # np.asarray, not jax.device_get: on CPU the latter costs several times more per call
+    # (docs/measurements.md, "Figures moved from the code").
     ints, floats = (np.asarray(a) for a in exe(data, frontier, traced))
     return unpack(ints, floats, width)
 

@@ -57,7 +57,8 @@ SOLE_CLEARANCE = 0.02
 TREAD_MAX = 0.6
 # Share of stair walks stepping over (one foot per tread, the human gait); the others step
 # to (both feet on each tread). 1: with half of them stepping to, the paper's hallways took
-# 1.5-8 times the search iterations and lost hand contacts (docs/measurements.md).
+# many more search iterations and lost hand contacts (docs/measurements.md, "Stair
+# demonstrations").
 STEP_OVER = 1.0
 # Deepest crouch on stairs: the stance leg also reaches down a riser.
 STAIR_CROUCH = (0.12, 0.19)

@@ -141,9 +141,10 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
 
 # Stairs and steps of the demonstrations (m): rises, runs, steps per flight; the share of
 # walks with nothing beside them for the hands. 0, as for the hallway walks: whole feet-only
-# sentences (15 % of 40 walks) made the n-gram model's plans in the paper's hallways drop
-# every hand contact (docs/measurements.md, "Stair demonstrations"); the stair walks still
-# walk stretches without a hand on anything, where a ledge or a table is out of reach.
+# sentences (NO_SUPPORT = 0.15 with 40 stair walks) made the n-gram model's plans in the
+# paper's hallways drop every hand contact (docs/measurements.md, "Stair demonstrations"); the
+# stair walks still walk stretches without a hand on anything, where a ledge or a table is out
+# of reach.
 NO_SUPPORT = 0.0
 RISE_RANGE = (0.10, 0.18)
 RUN_RANGE = (0.25, 0.35)

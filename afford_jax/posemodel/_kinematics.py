@@ -19,9 +19,9 @@ IK_TOL = 1e-3  # m; the robot stage's default convergence tolerance
 IK_ITERS = 96
 # The solver settings the shipped vocabulary, corpus and models (posemodel/data) were built
 # with: the plain clamped step at 0.3 rad. robot.solve_ik's defaults (0.5 rad, active-set step)
-# reach about 16 % more of HandReach's hand lattice, which changes the demonstrations and every
-# shipped file; with these settings `afford-jax poses` reproduces posemodel/data (the joints of
-# the configuration poses to within 0.3 mrad).
+# reach more of HandReach's hand lattice (docs/measurements.md), which changes the
+# demonstrations and every shipped file; with these settings `afford-jax poses` reproduces
+# posemodel/data (the joints of the configuration poses to within 0.3 mrad).
 IK_MAX_STEP = 0.3
 IK_ACTIVE_SET = False
 

@@ -23,11 +23,11 @@ kernels (max_cand_dist, IK tolerance), so the cells of one scene share compiled 
 The local backend plans ``workers`` cells at a time in threads (default: two per CPU core):
 a search spends most of its time in XLA kernels, which release the GIL, so the cells of a
 sweep overlap, and with two searches per core one's host work and kernel launches overlap
-another's kernels (30 cells of the 2 m configurations on 2 cores: 13-15 plans/s with 2
-threads, 17-20 with 4, 18-19 with 8). Every cell's plan is the same as alone; its timings are
-wall time shared with the other cells in flight. Cells planned side by side (in threads, or
-as Ray tasks) do not split their frontiers over threads as well: ``threads=1``, unless the
-grid varies it or ``base`` gives it a value other than 0.
+another's kernels (on 2 cores, 4 threads plan more cells per second than 2, and 8 no more
+than 4: docs/measurements.md, "Figures moved from the code"). Every cell's plan is the same
+as alone; its timings are wall time shared with the other cells in flight. Cells planned side
+by side (in threads, or as Ray tasks) do not split their frontiers over threads as well:
+``threads=1``, unless the grid varies it or ``base`` gives it a value other than 0.
 """
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ matrix, and the block index leads: ``(bo, n, 3, 4, bi)``. Then a block's
 links are one contiguous run (26 KB for ARMAR-4's 69 links), the transpose to the public
 ``(B, n_links, 4, 4)`` layout moves data within a block only, and XLA splits
 every fusion evenly over the cores along ``bo`` (with the links first, the
-transpose read across the whole array and the small levels split unevenly:
-the kernel ran about 20 % slower at batch 1024).
+transpose read across the whole array and the small levels split unevenly,
+and the kernel ran slower: docs/measurements.md, "Figures moved from the code").
 
 Fusion. The per-link inputs (joint terms, joint values, their sines and
 cosines from :func:`sincos`) are gathered once, in level order; links are then
@@ -20,10 +20,10 @@ composed a depth level at a time, each level from the previous one and from
 static slices of those inputs, so that every level is one fusion and the
 kernel has about two dozen (ARMAR-4: 14 levels, 24 fusions; gathering per level
 made 89). The output stage (concatenating the levels, the transpose to the
-public layout) is bound by memory bandwidth: about 40 % of the kernel's time
-at batch 1024. The kernels are compiled with XLA CPU's classic loop emitters
+public layout) is bound by memory bandwidth and takes a large share of the
+kernel's time. The kernels are compiled with XLA CPU's classic loop emitters
 (``xla_cpu_use_fusion_emitters=False``): for these small broadcast patterns
-the newer fusion emitters produce code 2-4x slower.
+the newer fusion emitters produce slower code (figures: docs/measurements.md).
 """
 
 from __future__ import annotations

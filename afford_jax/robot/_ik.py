@@ -174,10 +174,10 @@ def _chain_point(chain: _Chain, qc):
 
     ``chain`` (:meth:`LimbChains.tables`): the segments of :func:`_expand`, joint-major. The
     iteration runs batch-first with ``einsum`` contractions: on XLA CPU this is
-    about ten times faster than the batch-last element-wise form used for the
-    one-off segment set-up (measured: 1024 lanes x 64 iterations, 54 ms
-    against 605 ms); the batched 3x3 dots also keep XLA from fusing one
-    joint's product into the next. Joint-major tables make each joint read one
+    much faster than the batch-last element-wise form used for the one-off
+    segment set-up (docs/measurements.md, "Figures moved from the code"); the
+    batched 3x3 dots also keep XLA from fusing one joint's product into the
+    next. Joint-major tables make each joint read one
     contiguous block (at batch 16384 the tables no longer fit in cache).
     """
     h_r, h_t, jtype = chain.h_r, chain.h_t, chain.jtype
@@ -638,10 +638,9 @@ def solve_limb_chains(
     towards a residual of centimetres would otherwise spend the whole budget; a
     lane that is getting there gains a large fraction of its error per step.
     Lanes the rule does not stop run exactly the same iterations; a lane whose
-    progress picks up late is lost (ARMAR-4, 2048 random reachable targets from
-    the neutral pose, 24 iterations: 37 of 2029; Talos: 30 of 1942), so the rule
-    trades some success for time. The planner uses it, with the same value in
-    its sequential reference.
+    progress picks up late is lost (docs/measurements.md, "Figures moved from the
+    code"), so the rule trades some success for time. The planner uses it, with the
+    same value in its sequential reference.
 
     ``active_set`` (traced, default True): joints at a limit that the gradient
     pushes further out leave the step (see :func:`solve_ik`).

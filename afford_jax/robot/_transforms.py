@@ -4,7 +4,7 @@ Kernels keep the matrix axes first and the batch axes last: a rotation is
 ``(3, 3, *batch)``, a vector ``(3, *batch)``. XLA on CPU vectorises along the
 minor-most axis, so a batch-last layout turns every 3x3 product into
 element-wise work over the batch (a batch-first ``(B, 3, 3)`` layout
-vectorises over an axis of length 3 and runs tens of times slower).
+vectorises over an axis of length 3 and runs much slower; docs/measurements.md).
 """
 
 from __future__ import annotations
@@ -60,8 +60,8 @@ _REDUCE_MAX = 8192.0
 def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(sin x, cos x)``; in float32 from polynomials that XLA CPU vectorises.
 
-    XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls, about
-    4 ns an element; the polynomials run about ten times faster and stay within
+    XLA CPU (jaxlib 0.10.2) lowers ``sin`` and ``cos`` to scalar libm calls; the
+    polynomials vectorise, run much faster (docs/measurements.md) and stay within
     1e-7 (absolute; under one ulp of 1.0) of the exact values for |x| < 1e3 (joint
     angles are far inside that). Beyond |x| = 8192, ``x`` is clamped to +-8192: the
     phase is lost (and the derivative is that of the clamped argument's sin/cos), but

@@ -393,7 +393,7 @@ def extract_primitives(
 
 
 def _tree(pts: np.ndarray) -> cKDTree:
-    return cKDTree(pts, balanced_tree=False, compact_nodes=False)  # 2x faster to build here
+    return cKDTree(pts, balanced_tree=False, compact_nodes=False)  # faster to build here
 
 
 def _sampled_neighbours(tree: cKDTree, k: int, radius: float = np.inf):

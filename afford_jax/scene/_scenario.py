@@ -414,8 +414,8 @@ _YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when ins
 @functools.lru_cache(maxsize=64)
 def _parse_file(path: str, text: str) -> Scenario:
     """A scenario file's text parsed and validated; kept per (file, text): a sweep loads the
-    same files once per cell, and parsing cost about 6 ms a file. Scenarios are immutable,
-    so sharing one is safe."""
+    same files once per cell, and parsing and validating a file costs milliseconds
+    (docs/measurements.md). Scenarios are immutable, so sharing one is safe."""
     try:
         data = yaml.load(text, Loader=_YAML_LOADER)
     except yaml.YAMLError as e:
