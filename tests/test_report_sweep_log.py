@@ -220,13 +220,30 @@ _SERVER = textwrap.dedent(
     for rnd in range(int(sys.argv[4])):
         folder = out / f"r{{rnd}}"
         for k in range(6):
+            # Kill when the run's log has reached a random number of cells (its own pace, not
+            # the probe's: a loaded machine makes the timing vary run to run), then a random
+            # part of one cell's time later, so that kills land between and inside writes.
+            target = rng.randrange({n_cells})
             pid = os.fork()
             if pid == 0:
                 run(folder)
                 os._exit(0)
-            time.sleep(rng.uniform(0.0, full))
-            os.kill(pid, signal.SIGKILL)
-            _, status = os.waitpid(pid, 0)
+            log = folder / "cells.jsonl"
+            status = None
+            deadline = time.perf_counter() + 20 * full + 5.0
+            while time.perf_counter() < deadline:
+                done = log.read_bytes().count(b"\\n") if log.exists() else 0
+                if done >= target:
+                    break
+                reaped, code = os.waitpid(pid, os.WNOHANG)
+                if reaped:
+                    status = code  # finished before its target: not a kill
+                    break
+                time.sleep(0.0005)
+            if status is None:
+                time.sleep(rng.uniform(0.0, full / {n_cells}))
+                os.kill(pid, signal.SIGKILL)  # a child that has just exited takes it too
+                _, status = os.waitpid(pid, 0)
             kills += os.WIFSIGNALED(status)
     print(kills, full)
     """
@@ -235,7 +252,9 @@ _SERVER = textwrap.dedent(
 
 def _server(tmp_path: Path) -> Path:
     script = tmp_path / "server.py"
-    script.write_text(_SERVER.format(fake=FAKE, grid=GRID, scen=SCENARIOS, dist=DISTANCES))
+    script.write_text(
+        _SERVER.format(fake=FAKE, grid=GRID, scen=SCENARIOS, dist=DISTANCES, n_cells=N_CELLS)
+    )
     return script
 
 
