@@ -155,7 +155,7 @@ def random_stair_hallway(
     rng: np.random.Generator,
     length: float | None = None,
     support: bool = True,
-    ground: Hallway | None = None,
+    same_ground: Hallway | None = None,
 ) -> Hallway:
     """A hallway 3.5-6 m long whose ground steps up or down: one step or a flight of stairs.
 
@@ -165,11 +165,12 @@ def random_stair_hallway(
     end. Support along the walk (as in the hallways: both sides with probability 0.5, one
     side else) as pieces 0.6-1.4 m long (0.4-0.7 m over a change of level): a table beside
     level ground or a ledge (a wall top, 5 cm wide, stepping with the stairs), tops 0.7-0.9 m
-    above the highest ground beside them; nothing without ``support``. ``ground``
+    above the highest ground beside them; nothing without ``support``. ``same_ground``
     (a hallway) keeps its length and ground and draws only the support beside it.
     """
-    if ground is not None:
-        return _stair_support(rng, Hallway(ground.length, (), ground.ground), support)
+    if same_ground is not None:
+        base = Hallway(same_ground.length, (), same_ground.ground)
+        return _stair_support(rng, base, support)
     length = float(rng.uniform(3.5, 6.0)) if length is None else float(length)
     rise = float(rng.uniform(*RISE_RANGE))
     run = float(rng.uniform(*RUN_RANGE))

@@ -110,6 +110,21 @@ def solve_limbs(robot, targets: np.ndarray, roots: np.ndarray, q0: np.ndarray | 
     return q, err.reshape(T, 4)
 
 
+def reached_from_neutral(robot, ee: int, points: np.ndarray, tol: float) -> np.ndarray:
+    """Whether end effector ``ee`` reaches each point ``(N, 3)`` (relative to a root at the
+    origin, heading-aligned) by IK from the neutral pose, within ``tol`` m. Shape: (N,)."""
+    n = len(points)
+    root = root_poses(robot, np.zeros((1, 3)))[0]
+    _, err = solve_ee(
+        robot,
+        np.broadcast_to(robot.neutral, (n, len(robot.joint_names))),
+        np.full(n, ee, dtype=np.int32),
+        points,
+        np.broadcast_to(root, (n, 7)),
+    )
+    return err < tol
+
+
 def neutral_ee_rel(robot) -> np.ndarray:
     """Contact points ``(4, 3)`` of the neutral pose in the heading-aligned frame below the root."""
     root = root_poses(robot, np.array([[0.0, 0.0, robot.neutral_root_height]]))
@@ -134,19 +149,10 @@ class HandReach:
         ]
         self.shape = tuple(len(a) for a in axes)
         grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        root = root_poses(robot, np.zeros((1, 3)))[0]
-        n = len(grid)
-        self.ok = []
-        for hand, side in ((0, 1.0), (1, -1.0)):
-            pts = grid * [1.0, side, 1.0]
-            _, err = solve_ee(
-                robot,
-                np.broadcast_to(robot.neutral, (n, len(robot.joint_names))),
-                np.full(n, hand, dtype=np.int32),
-                pts,
-                np.broadcast_to(root, (n, 7)),
-            )
-            self.ok.append((err < tol).reshape(self.shape))
+        self.ok = [
+            reached_from_neutral(robot, hand, grid * [1.0, side, 1.0], tol).reshape(self.shape)
+            for hand, side in ((0, 1.0), (1, -1.0))
+        ]
 
     def __call__(self, hand: int, points: np.ndarray) -> np.ndarray:
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3).copy()
@@ -182,16 +188,7 @@ class FootReach:
         depth = np.arange(0.4 * h0, 1.15 * h0, spacing)
         dx, d = np.meshgrid(self.DX, depth, indexing="ij")
         pts = np.stack([dx.ravel(), np.full(dx.size, n0[lf, 1]), n0[lf, 2] - d.ravel()], axis=1)
-        root = root_poses(robot, np.zeros((1, 3)))[0]
-        n = len(pts)
-        _, err = solve_ee(
-            robot,
-            np.broadcast_to(robot.neutral, (n, len(robot.joint_names))),
-            np.full(n, lf, dtype=np.int32),
-            pts,
-            np.broadcast_to(root, (n, 7)),
-        )
-        ok = (err < tol).reshape(dx.shape)
+        ok = reached_from_neutral(robot, lf, pts, tol).reshape(dx.shape)
         lo = np.where(ok.any(axis=1), np.where(ok, d, np.inf).min(axis=1) + spacing, np.nan)
         hi = np.where(ok.any(axis=1), np.where(ok, d, -np.inf).max(axis=1) - spacing, np.nan)
         self.lo, self.hi = lo, hi
