@@ -35,6 +35,21 @@ def plan(p: argparse.ArgumentParser) -> None:
         "--heading", type=float, default=0.0, help="path heading in degrees (with --cloud)"
     )
     p.add_argument(
+        "--waypoints",
+        type=float,
+        nargs="+",
+        metavar="X Y",
+        help="walk the path through these points (X1 Y1 X2 Y2 ..., the first the start; "
+        "default distance: the whole path)",
+    )
+    p.add_argument(
+        "--goal",
+        type=float,
+        nargs=2,
+        metavar=("X", "Y"),
+        help="walk from the start to this point, routed round what blocks the straight line",
+    )
+    p.add_argument(
         "--up",
         type=float,
         nargs=3,
@@ -55,6 +70,12 @@ def plan(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-cand-dist", type=float)
     p.add_argument("--max-rise", type=float, help="highest step up or down, metres (0.2)")
     p.add_argument("--max-incline", type=float, help="steepest walkable slope, degrees (12)")
+    p.add_argument(
+        "--corner-radius", type=float, help="radius of a path's rounded corners, metres (0.75)"
+    )
+    p.add_argument(
+        "--max-turn", type=float, help="largest turn from one pose to the next, degrees (30)"
+    )
     p.add_argument("--lambda", dest="lam", type=float)
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--max-time", type=float, help="wall-time cap in seconds")

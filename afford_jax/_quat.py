@@ -45,12 +45,13 @@ def multiply(a, b):
 
 
 def rotate(quat, v):
-    """Vectors ``v (..., 3)`` rotated by the unit quaternion ``quat (4,)``. Shape: (..., 3).
+    """Vectors ``v (..., 3)`` rotated by unit quaternions ``quat (..., 4)`` (one ``(4,)`` for
+    all, or one per vector, broadcasting). Shape: (..., 3).
 
     ``v + 2w (u x v) + u x (2 u x v)`` with ``u`` the vector part: two cross products, no matrix.
     """
     xp = _xp(quat, v)
-    w, xyz = quat[0], quat[1:]
+    w, xyz = quat[..., :1], quat[..., 1:]
     u = xp.broadcast_to(xyz, v.shape)
     t = 2.0 * xp.cross(u, v)
     return v + w * t + xp.cross(u, t)

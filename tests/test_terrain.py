@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from afford_jax.path import Path
 from afford_jax.scene import Primitive
 from afford_jax.terrain import (
     blockage,
@@ -19,6 +20,8 @@ from afford_jax.terrain import (
     terrain_height,
     terrain_height_np,
 )
+
+_STRAIGHT = Path.straight((0.0, 0.0), 0.0, 1.0)  # along +x from the origin
 
 
 def _rect(x0, x1, y0, y1, z, slope_deg=0.0):
@@ -52,10 +55,10 @@ def test_steps_join_up_to_max_rise(seed):
     upper = float(tt.at(np.array([x + 1.0, 0.0])))
     if rise <= 0.2:
         assert upper == pytest.approx(rise, abs=1e-4)
-        assert blockage(tt, np.zeros(3), np.array([1.0, 0, 0]), x + 1.5) is None
+        assert blockage(tt, _STRAIGHT, x + 1.5) is None
     else:
         assert math.isnan(upper)
-        s, kind, reason = blockage(tt, np.zeros(3), np.array([1.0, 0, 0]), x + 1.5)
+        s, kind, reason = blockage(tt, _STRAIGHT, x + 1.5)
         assert kind == "rise" and abs(s - x) <= 0.1 and f"{rise:.3f} m" in reason
 
 
@@ -69,10 +72,10 @@ def test_ramps_walkable_up_to_max_incline(slope):
     if slope <= 12.0:
         # The nearest cell's plane height: within cell / sqrt(2) * tan(slope) of the truth.
         assert h == pytest.approx(math.tan(math.radians(slope)), abs=0.05 / math.sqrt(2) * 0.25)
-        assert blockage(tt, np.zeros(3), np.array([1.0, 0, 0]), 2.8) is None
+        assert blockage(tt, _STRAIGHT, 2.8) is None
     else:
         assert math.isnan(h)
-        _, kind, reason = blockage(tt, np.zeros(3), np.array([1.0, 0, 0]), 2.8)
+        _, kind, reason = blockage(tt, _STRAIGHT, 2.8)
         assert kind == "slope" and "max_incline_deg=12" in reason
 
 

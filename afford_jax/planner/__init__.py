@@ -5,6 +5,8 @@ from afford_jax.planner._api import (
     plan_cloud,
     plan_in,
     plan_scenario,
+    plan_scenario_path,
+    plan_to_goal,
     pose_model,
     scenario_environment,
 )
@@ -33,6 +35,8 @@ __all__ = [
     "plan_in",
     "plan_path",
     "plan_scenario",
+    "plan_scenario_path",
+    "plan_to_goal",
     "pose_model",
     "scenario_environment",
 ]

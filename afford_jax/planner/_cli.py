@@ -8,7 +8,13 @@ from pathlib import Path
 
 from afford_jax._errors import BadInput
 from afford_jax._paths import check_output_file
-from afford_jax.planner._api import DEFAULT_SCENARIO, plan_cloud, plan_scenario
+from afford_jax.path._polyline import check_waypoints
+from afford_jax.planner._api import (
+    DEFAULT_SCENARIO,
+    plan_cloud,
+    plan_scenario,
+    plan_scenario_path,
+)
 from afford_jax.planner._params import PlannerParams
 
 EXIT_OK, EXIT_NOT_FOUND = 0, 1  # the command line's policy: afford_jax.cli
@@ -16,11 +22,32 @@ EXIT_OK, EXIT_NOT_FOUND = 0, 1  # the command line's policy: afford_jax.cli
 
 def _check_inputs(args: argparse.Namespace) -> None:
     """Flags and paths checked before any work (a plan takes seconds to minutes)."""
+    if args.waypoints is not None:
+        if args.goal is not None:
+            raise BadInput("give either --waypoints or --goal, not both")
+        if args.start is not None:
+            raise BadInput("--waypoints start at their first point: leave out --start")
+        w = args.waypoints
+        if len(w) % 2 or len(w) < 4:
+            raise BadInput(
+                f"--waypoints needs at least two points as X1 Y1 X2 Y2 ..., got {len(w)} numbers"
+            )
+        try:
+            check_waypoints(w)
+        except ValueError as e:
+            raise BadInput(f"--waypoints: {e}") from None
+    if args.goal is not None:
+        if not all(math.isfinite(v) for v in args.goal):
+            raise BadInput(f"--goal must be two finite numbers X Y, got {args.goal}")
+        if args.distance is not None:
+            raise BadInput("--goal plans the whole route: leave out --distance")
     if args.cloud:
         if args.scenario:
             raise BadInput("give either a scenario or --cloud, not both")
-        if args.start is None or args.distance is None:
-            raise BadInput("--cloud needs --start X Y and --distance D")
+        if args.waypoints is None and args.start is None:
+            raise BadInput("--cloud needs --start X Y (or --waypoints)")
+        if args.waypoints is None and args.goal is None and args.distance is None:
+            raise BadInput("--cloud needs --distance D, --goal X Y or --waypoints")
         cloud = Path(args.cloud)
         if cloud.is_dir():
             raise BadInput(f"--cloud {args.cloud!r} is a folder, not a point-cloud file")
@@ -55,10 +82,13 @@ def main(args: argparse.Namespace) -> int:
         "max_rise": args.max_rise,
         "max_incline_deg": args.max_incline,
         "lam": args.lam,
+        "corner_radius": args.corner_radius,
+        "max_turn_deg": args.max_turn,
         "max_iterations": args.max_iterations,
         "max_time_s": args.max_time,
     }  # a flag left out (None) keeps PlannerParams' default
     params = PlannerParams(**{k: v for k, v in given.items() if v is not None})
+    waypoints = None if args.waypoints is None else check_waypoints(args.waypoints)
     if args.cloud:
         plan = plan_cloud(
             args.cloud,
@@ -68,6 +98,17 @@ def main(args: argparse.Namespace) -> int:
             params=params,
             seed=args.seed,
             up=args.up,
+            waypoints=waypoints,
+            goal=args.goal,
+        )
+    elif waypoints is not None or args.goal is not None:
+        plan = plan_scenario_path(
+            args.scenario or DEFAULT_SCENARIO,
+            waypoints=waypoints,
+            goal=args.goal,
+            distance=args.distance,
+            params=params,
+            seed=args.seed,
         )
     else:
         plan = plan_scenario(
@@ -77,6 +118,9 @@ def main(args: argparse.Namespace) -> int:
     print(
         f"scene {plan.env_name}: distance {plan.task.distance:g} m, heading {math.degrees(plan.task.heading):g} deg"
     )
+    if plan.task.path is not None:
+        w = plan.task.path.waypoints
+        print(f"  path through {len(w)} waypoints, {plan.task.path.length:.2f} m")
     if plan.found:
         print(f"plan found: {len(plan.poses)} poses, log10 P = {plan.log10_prob:.3f}")
         print("  " + " ".join(plan.names))

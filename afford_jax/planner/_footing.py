@@ -73,18 +73,26 @@ def foot_probe(model) -> tuple[np.ndarray, np.ndarray]:
 
 
 def foot_clear(
-    env, offsets: np.ndarray, radius: np.ndarray, heading: float, margin: float
+    env, offsets: np.ndarray, radius: np.ndarray, heading: float | np.ndarray, margin: float
 ) -> np.ndarray:
-    """Which foot support points the feet's spheres (``offsets`` turned to ``heading``) clear
-    the off-support points at by ``margin``. Shape: (N,)."""
+    """Which foot support points the feet's spheres (``offsets`` turned to ``heading``: one
+    for all points, or one per point (N,)) clear the off-support points at by ``margin``.
+    Shape: (N,)."""
     from afford_jax.collision import field_distances
 
     pts = np.asarray(env.foot.points, np.float64)
     if len(pts) == 0:
         return np.zeros(0, bool)
-    c, s = math.cos(heading), math.sin(heading)
-    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    offs = offsets @ turn.T
+    if np.ndim(heading) == 0:
+        c, s = math.cos(float(heading)), math.sin(float(heading))  # type: ignore[arg-type]
+        turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        offs = (offsets @ turn.T)[:, None, :]  # (K, 1, 3): one offset for all points
+    else:  # (K, N, 3): each point's own heading
+        each = np.asarray(heading, float)
+        cos, sin = np.cos(each)[None], np.sin(each)[None]
+        x, y = offsets[:, :1], offsets[:, 1:2]
+        z = np.broadcast_to(offsets[:, 2:3], (len(offsets), len(each)))
+        offs = np.stack([cos * x - sin * y, sin * x + cos * y, z], axis=-1)
     dist = derived(env, "field_np", lambda: field_distances(env.distance))
     # Seen ground: exact distances to the kept scene points (the field reads high right on a
     # surface, by up to about half a cell).
@@ -112,9 +120,10 @@ def _hovering(env, pts: np.ndarray) -> np.ndarray:
     return enough & (median < -max(HOVER, 0.5 * float(env.ground_noise)))
 
 
-def task_footing(env, model, heading: float, margin: float) -> Footing:
+def task_footing(env, model, course, margin: float) -> Footing:
     """The foot support of a task: every point (``margin < 0``: no collision test) or those the
-    feet fit on along ``heading`` (module docstring). Cached per scene, model, heading, margin."""
+    feet fit on along its path ``course`` (afford_jax.path.Path; module docstring), turned
+    to the heading of the path point nearest to each. Cached per scene, model, path, margin."""
 
     def build() -> Footing:
         if margin < 0:
@@ -130,4 +139,10 @@ def task_footing(env, model, heading: float, margin: float) -> Footing:
         index = build_index(pts, e, cell_size=float(env.foot_index.cell_size), bucket=True)
         return Footing(pts, e, index, int(keep.sum()), int((~keep).sum()))
 
-    return derived(env, ("footing", id(model), float(heading), float(margin)), build)
+    if course.is_straight:
+        heading: float | np.ndarray = float(course.heading0[0])
+        key: tuple = (float(heading),)
+    else:
+        heading = course.frame(course.project(env.foot.points))[1]
+        key = (course.waypoints.tobytes(), course.corner_radius)
+    return derived(env, ("footing", id(model), *key, float(margin)), build)

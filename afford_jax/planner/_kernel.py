@@ -23,6 +23,7 @@ from afford_jax._lanes import map_compact as _map_compact
 from afford_jax.affordance import GridIndex, ranked_query
 from afford_jax.collision import DistanceField, PairBlocks, RobotSpheres, body_clearance
 from afford_jax.ngram import NgramTables, score_next
+from afford_jax.path import PathArrays, path_frame, segment_of
 from afford_jax.robot import EE_NAMES, LimbChains, RobotArrays, solve_limb_chains
 from afford_jax.terrain import TerrainMap, terrain_height
 
@@ -58,10 +59,13 @@ class KernelData:
     """Support index for feet."""
     start: jax.Array
     """Ground point below the root at distance 0. Shape: (3,)."""
-    direction: jax.Array
-    """Unit path direction. Shape: (3,)."""
-    root_quat: jax.Array
-    """Root orientation (w, x, y, z) facing along the path. Shape: (4,)."""
+    path: PathArrays
+    """The task's path (afford_jax.path): poses sit at their arc length, facing its tangent."""
+    path_quat: jax.Array
+    """Root orientation (w, x, y, z) facing along each line segment of the path (arcs: unused).
+    Shape: (N, 4)."""
+    body_quat: jax.Array
+    """Root orientation of the robot facing +x; a heading h turns it by h about +z. Shape: (4,)."""
     max_run: jax.Array
     """Longest run of consecutive poses keeping a hand contact, for LH and RH. Shape: (2,)."""
     spheres: RobotSpheres
@@ -109,6 +113,8 @@ class KernelParams:
     """IK give-up factor (0: off; robot.solve_limb_chains)."""
     margin: jax.Array
     """Collision margin, metres (>= 0; a negative PlannerParams margin compiles without the test)."""
+    max_turn: jax.Array
+    """Largest change of heading from one pose to the next along the path, radians."""
 
 
 @jdc.pytree_dataclass
@@ -292,6 +298,26 @@ def _candidates(data: KernelData, ee_pos: jax.Array, ask: jax.Array, radius, m: 
     return join(hand_pos, foot_pos, 3), join(hand_e, foot_e), join(hand_ok, foot_ok)
 
 
+def place_on_path(data: KernelData, distance: jax.Array):
+    """Where poses at arc lengths ``distance (B,)`` stand: the path point under the root at
+    the start's height (B, 3), the root orientation facing the path's tangent (B, 4) and the
+    unit vector to the robot's left (B, 3). On a line segment the orientation is the segment's
+    own (host-made, as a straight task always had it); on an arc it is the body's turned."""
+    xy, heading = path_frame(data.path, distance)
+    seg = segment_of(data.path, distance)
+    line = (data.path.curvature[seg] == 0)[:, None]
+    half = 0.5 * heading
+    zero = jnp.zeros_like(half)
+    yaw = jnp.stack([jnp.cos(half), zero, zero, jnp.sin(half)], axis=-1)
+    quat = jnp.where(line, data.path_quat[seg], _quat.multiply(yaw, data.body_quat))
+    d = jnp.where(
+        line, data.path.direction[seg], jnp.stack([jnp.cos(heading), jnp.sin(heading)], axis=-1)
+    )
+    left = jnp.stack([-d[:, 1], d[:, 0], jnp.zeros_like(d[:, 0])], axis=-1)
+    z = jnp.broadcast_to(data.start[2], distance.shape)[:, None]
+    return jnp.concatenate([xy, z], axis=1), quat, left
+
+
 def place_on_terrain(terrain: TerrainMap, base: jax.Array, foot_offset: jax.Array, foot_support):
     """Ground height a pose stands on: the highest ground under its feet.
 
@@ -334,16 +360,16 @@ def validate_poses(
     """
     b = pose.shape[0]
     q0 = data.q[pose]  # (B, n_q)
-    base = data.start[None, :] + distance[:, None] * data.direction[None, :]
-    # The pose's contact points relative to its root: the root is a translation of the pose's
-    # own frame (one orientation per task), so FK of the placed pose is this offset moved.
-    offset = _quat.rotate(data.root_quat, data.contact_local[pose])  # (B, 4, 3)
+    base, root_quat, left = place_on_path(data, distance)
+    # The pose's contact points relative to its root: the root is the pose's own frame turned
+    # to the path's heading and moved, so FK of the placed pose is this offset moved.
+    offset = _quat.rotate(root_quat[:, None, :], data.contact_local[pose])  # (B, 4, 3)
     h_ref, h_feet, ground_ok = place_on_terrain(
         data.terrain, base, offset[:, _HANDS:], data.support[pose][:, _HANDS:]
     )
     support = data.support[pose] & (active & ground_ok)[:, None]  # (B, _N_EE)
     root_pos = jnp.concatenate([base[:, :2], (h_ref + data.root_height[pose])[:, None]], axis=1)
-    root = jnp.concatenate([root_pos, jnp.broadcast_to(data.root_quat, (b, 4))], axis=1)
+    root = jnp.concatenate([root_pos, root_quat], axis=1)
     ee_pos = root_pos[:, None, :] + offset
     # A supporting foot looks for support on the ground under it (a tread below the one the
     # root stands over); the leg's IK takes up the difference.
@@ -364,7 +390,9 @@ def validate_poses(
 
     def ik(lane, target, valid):
         chains = data.chains.rows(row[lane])
-        goal = _quat.rotate(_quat.conjugate(data.root_quat), target - root_pos[lane // _N_EE])
+        goal = _quat.rotate(
+            _quat.conjugate(root_quat[lane // _N_EE]), target - root_pos[lane // _N_EE]
+        )
         # Padding lanes of a compacted pass aim nowhere (a masked goal), so they take no steps.
         goal = jnp.where(valid[:, None], goal, jnp.nan)
         qc, _, conv = solve_limb_chains(
@@ -446,9 +474,8 @@ def validate_poses(
         free, clearance, nearest, worst = _map_compact(reached, capacity, clear_with(q_ref), init)
         # A pose whose body touches the scene gets its free hands drawn in towards the body by
         # TUCK (IK on each free arm), and is tested again: a hanging hand beside a table.
-        left = jnp.stack([-data.direction[1], data.direction[0], jnp.zeros_like(data.direction[0])])
-        side = jnp.sign((ee_pos[:, :_HANDS] - root_pos[:, None, :]) @ left)  # (B, 2)
-        tuck_goal = ee_pos[:, :_HANDS] - TUCK * side[..., None] * left
+        side = jnp.sign(jnp.sum((ee_pos[:, :_HANDS] - root_pos[:, None, :]) * left[:, None], -1))
+        tuck_goal = ee_pos[:, :_HANDS] - TUCK * side[..., None] * left[:, None]
         retry_pose = reached & ~free
         hand_lanes = retry_pose[:, None] & ~support[:, :_HANDS]  # (B, 2)
         lanes4 = jnp.zeros((b, _N_EE), bool).at[:, :_HANDS].set(hand_lanes).reshape(-1)
@@ -513,6 +540,10 @@ def expand_kernel(
     checked = slot & duration_ok
 
     new_distance = distance[:, None] + data.translation[last[:, None], pose]
+    # A pose may turn by at most max_turn from the one before it (a corner's arc).
+    _, h_before = path_frame(data.path, distance)
+    _, h_after = path_frame(data.path, new_distance)
+    checked = checked & (jnp.abs(h_after - h_before[:, None]) <= params.max_turn)
     val = validate_poses(
         data,
         pose.reshape(-1),

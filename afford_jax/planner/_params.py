@@ -17,8 +17,9 @@ class PlannerParams:
 
     Traced in the expansion kernel (a sweep over them does not recompile):
     ``max_cand_dist``, ``ik_tol``, ``ik_damping``, ``ik_pace``, ``collision_margin`` (its sign
-    is static: a negative margin compiles the kernel without the collision test).
-    Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, ``stall_iterations``, caps.
+    is static: a negative margin compiles the kernel without the collision test), ``max_turn_deg``.
+    Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, ``stall_iterations``, caps,
+    ``corner_radius`` (the path's geometry).
     Static (shape the kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
     Perception: ``lam``, ``field_cell``, ``max_rise``, ``max_incline_deg``.
     """
@@ -62,6 +63,11 @@ class PlannerParams:
     """Highest step up or down between walkable surfaces, metres (perception: afford_jax.terrain)."""
     max_incline_deg: float = 12.0
     """Steepest walkable slope, degrees (perception: afford_jax.terrain)."""
+    corner_radius: float = 0.75
+    """Radius of the arcs that round a path's corners at its waypoints, metres
+    (afford_jax.path; shorter where the legs beside a corner are short)."""
+    max_turn_deg: float = 30.0
+    """Largest change of heading from one pose to the next along a turning path, degrees."""
     stall_iterations: int = 3000
     """The search ends as blocked when this many iterations pass without a pose farther
     along the path than the farthest so far."""
@@ -92,6 +98,8 @@ class PlannerParams:
             "field_cell": 0.005 <= self.field_cell <= 0.2,
             "max_rise": 0.0 <= self.max_rise <= 0.5,
             "max_incline_deg": 0.0 <= self.max_incline_deg <= 30.0,
+            "corner_radius": 0.0 <= self.corner_radius <= 10.0,
+            "max_turn_deg": 0.0 < self.max_turn_deg <= 90.0,
             "stall_iterations": isinstance(self.stall_iterations, int)
             and self.stall_iterations >= 1,
             "successors": self.successors in ("observed", "all"),
@@ -126,6 +134,7 @@ class PlannerParams:
             ik_damping=jnp.float32(self.ik_damping),
             ik_pace=jnp.float32(self.ik_pace),
             margin=jnp.float32(max(self.collision_margin, 0.0)),
+            max_turn=jnp.float32(math.radians(self.max_turn_deg)),
         )
 
     @property

@@ -10,12 +10,14 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypedDict, cast
 
 import numpy as np
 
 if TYPE_CHECKING:
+    from afford_jax.path import Path as GroundPath
     from afford_jax.planner._params import PlannerParams
     from afford_jax.planner._problem import PoseModel
 
@@ -24,18 +26,32 @@ SCHEMA = "afford_jax.plan/1"
 
 @dataclass(frozen=True)
 class Task:
-    """Walk ``distance`` metres from ``start`` (a floor point) along ``heading`` (radians)."""
+    """Walk ``distance`` metres from ``start`` (a floor point) along ``heading`` (radians), or
+    along ``path`` when one is given (afford_jax.path: waypoints with rounded corners)."""
 
     start: np.ndarray
     """Floor point below the root at the start, world frame. Shape: (3,)."""
     heading: float
-    """Path direction, radians from +x about +z."""
+    """Path direction at the start, radians from +x about +z."""
     distance: float
-    """Goal distance along the path, metres."""
+    """Goal distance (arc length) along the path, metres."""
+    path: GroundPath | None = None
+    """The path through waypoints (its first is the start's x, y); None: the straight line
+    along ``heading``."""
 
     @property
     def direction(self) -> np.ndarray:
+        """Unit direction at the start. Shape: (3,)."""
         return np.array([math.cos(self.heading), math.sin(self.heading), 0.0])
+
+    @cached_property
+    def course(self) -> GroundPath:
+        """The path the task walks: ``path``, or the straight line along ``heading``."""
+        from afford_jax.path import Path as GroundPath
+
+        if self.path is not None:
+            return self.path
+        return GroundPath.straight(self.start[:2], self.heading, self.distance)
 
 
 class ContactJSON(TypedDict):
@@ -56,6 +72,8 @@ class PoseJSON(TypedDict):
     contacts: dict[str, ContactJSON]
     clearance: float | None
     clearance_link: str | None
+    heading: float
+    """Heading of the root (the path's tangent at ``distance``), radians from +x."""
 
 
 class EffectorJSON(TypedDict):
@@ -86,8 +104,22 @@ class _PlanJSONFields(TypedDict):
     stats: dict[str, Any]
 
 
+class PathJSON(TypedDict):
+    waypoints: list[list[float]]
+    """The path's waypoints (x, y), the first at the start, world frame."""
+    corner_radius: float
+    length: float
+    """Arc length from the first waypoint to the last, metres."""
+    segments: list[str]
+
+
 class PlanJSON(_PlanJSONFields, total=False):
     """A plan file's content (schema ``afford_jax.plan/1``): :meth:`Plan.to_json`, :func:`load_plan`."""
+
+    path: PathJSON
+    """The path the poses follow (a task through waypoints; absent for a straight task)."""
+    route: dict[str, Any]
+    """How the path was routed to a goal (``--goal``; absent otherwise)."""
 
     scene_source: dict[str, Any]
     """What ``afford-jax show`` needs to redraw the planned scene (only when known)."""
@@ -107,6 +139,8 @@ class PlanPose:
     (None: the collision test was off)."""
     clearance_link: str | None = None
     """Link of the sphere that has ``clearance``."""
+    heading: float = 0.0
+    """Heading of the root, radians from +x (the path's tangent at ``distance``)."""
 
     def to_json(self) -> PoseJSON:
         return {
@@ -120,7 +154,17 @@ class PlanPose:
             },
             "clearance": self.clearance,
             "clearance_link": self.clearance_link,
+            "heading": self.heading,
         }
+
+
+def set_headings(poses: list[PlanPose], task: Task) -> list[PlanPose]:
+    """Each pose's ``heading``: the tangent of the task's path at the pose's arc length."""
+    if poses:
+        _, heading = task.course.frame(np.array([p.distance for p in poses], float))
+        for p, h in zip(poses, heading, strict=True):
+            p.heading = float(h)
+    return poses
 
 
 @dataclass
@@ -138,6 +182,8 @@ class Plan:
     stats: dict[str, Any] = field(default_factory=dict)
     scene_source: dict[str, Any] | None = None
     """What ``afford-jax show`` needs to redraw the planned scene (afford_jax.planner._source)."""
+    route: dict[str, Any] | None = None
+    """How the path was routed to a goal (afford_jax.path.route_to_goal), when it was."""
 
     @property
     def names(self) -> list[str]:
@@ -179,6 +225,10 @@ class Plan:
                 for k, v in self.stats.items()
             },
         }
+        if self.task.path is not None:
+            out["path"] = cast("PathJSON", self.task.path.to_dict())
+        if self.route is not None:
+            out["route"] = self.route
         if self.scene_source is not None:
             out["scene_source"] = self.scene_source
         return out

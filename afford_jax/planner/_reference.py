@@ -29,10 +29,11 @@ from scipy.spatial import cKDTree
 from afford_jax import _quat
 from afford_jax.affordance import SupportCloud
 from afford_jax.collision import field_distances, reference_clearance
+from afford_jax.path import path_frame, segment_of
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import TUCK
 from afford_jax.planner._params import PlannerParams
-from afford_jax.planner._plan import Plan, PlanPose, Task
+from afford_jax.planner._plan import Plan, PlanPose, Task, set_headings
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.planner._search import _model_arrays, _pose_spheres, heap_key
 from afford_jax.robot import EE_NAMES
@@ -78,16 +79,38 @@ class ReferencePlanner:
 
         self._task = task
         self._terrain = _terrain_map(self.env, task)
-        footing = task_footing(self.env, self.model, task.heading, self.params.collision_margin)
+        from afford_jax.planner._search import path_orientations
+
+        footing = task_footing(self.env, self.model, task.course, self.params.collision_margin)
         self.clouds["foot"] = _Cloud(footing.points, footing.expectation)
         self.trees["foot"] = cKDTree(footing.points)
         arrays = _model_arrays(self.model, self.params.successors)
-        # The kernel's rotation of the contact points, in float32 numpy.
-        world_q_root = np.asarray(
-            self.model.robot.root_pose(np.zeros(3), task.heading)[3:], np.float32
-        )
-        contact_root = np.asarray(arrays["contact_local"], np.float32)
-        self._offset = _quat.rotate(world_q_root, contact_root).astype(np.float32)
+        self._path = task.course.arrays()
+        self._quats = {
+            k: np.asarray(v, np.float32)
+            for k, v in path_orientations(self.model, task.course).items()
+        }
+        self._contact_root = np.asarray(arrays["contact_local"], np.float32)
+
+    def _facing(self, distance: float):
+        """The kernel's placement along the path (``place_on_path``) in float32 numpy: the
+        path point under the root (2,), its heading, the root orientation (4,) and the
+        robot's left (3,)."""
+        f32 = np.float32
+        s = np.asarray([distance], f32)
+        xy, heading = path_frame(self._path, s)
+        seg = int(segment_of(self._path, s)[0])
+        h = f32(heading[0])
+        quat: np.ndarray
+        if self._path.curvature[seg] == 0:
+            quat = self._quats["path_quat"][seg]
+            d = self._path.direction[seg]
+        else:
+            half = f32(0.5) * h
+            yaw = np.array([np.cos(half), 0.0, 0.0, np.sin(half)], f32)
+            quat = _quat.multiply(yaw, self._quats["body_quat"]).astype(f32)
+            d = np.array([np.cos(h), np.sin(h)], f32)
+        return xy[0].astype(f32), h, quat, np.array([-d[1], d[0], 0.0])
 
     # -- Algorithm 3 -------------------------------------------------------------------------
     def validate_pose(self, pose: int, distance: float, task: Task):
@@ -97,9 +120,9 @@ class ReferencePlanner:
         placed = self._place(pose, distance, task)
         if placed is None:
             return None  # a supporting foot has no walkable ground under it
-        base, h_ref, h_feet = placed
-        root = robot.root_pose(
-            np.array([base[0], base[1], h_ref + float(vocab.root_height[pose])]), task.heading
+        base, h_ref, h_feet, quat, left = placed
+        root = np.concatenate(
+            [[base[0], base[1], h_ref + float(vocab.root_height[pose])], quat.astype(float)]
         )
         q = np.asarray(vocab.q[pose], np.float32).copy()
         ee_pos = robot.contact_points(q[None], root[None])[0]  # forward kinematics, (4, 3)
@@ -165,7 +188,7 @@ class ReferencePlanner:
                 p.collision_margin, self.ground,
             )  # fmt: skip
             if not ok:  # draw the free hands in towards the body, as the kernel does
-                tucked = self._tuck(q, root, ee_pos, in_contact, task)
+                tucked = self._tuck(q, root, ee_pos, in_contact, left)
                 if tucked is not None:
                     ok, body, nearest, *_ = reference_clearance(
                         robot, self.spheres, self.scene, tucked, root, contact, in_contact,
@@ -185,9 +208,9 @@ class ReferencePlanner:
         from afford_jax.terrain import terrain_height_np
 
         f32 = np.float32
-        start = np.asarray(task.start, f32)
-        base = start + f32(distance) * np.asarray(task.direction, f32)
-        off = self._offset[pose, 2:]  # (2, 3) feet relative to the root
+        xy, _, quat, left = self._facing(distance)
+        base = np.array([xy[0], xy[1], f32(task.start[2])], f32)
+        off = _quat.rotate(quat, self._contact_root[pose, 2:]).astype(f32)  # (2, 3) feet
         xy = base[None, :2] + off[:, :2]
         h_feet = terrain_height_np(self._terrain, xy, 0)
         h_swing = terrain_height_np(self._terrain, xy, 1)
@@ -199,12 +222,11 @@ class ReferencePlanner:
             h_ref = float(terrain_height_np(self._terrain, base[None, :2], 0)[0])
         if not np.isfinite(h_ref) or np.any(sup & ~np.isfinite(h_feet)):
             return None
-        return base.astype(float), float(f32(h_ref)), h_feet.astype(float)
+        return base.astype(float), float(f32(h_ref)), h_feet.astype(float), quat, left
 
-    def _tuck(self, q, root, ee_pos, in_contact, task):
+    def _tuck(self, q, root, ee_pos, in_contact, left):
         """``q`` with each free hand moved ``TUCK`` towards the body by IK (None: none moved)."""
         robot, p = self.model.robot, self.params
-        left = np.array([-task.direction[1], task.direction[0], 0.0])
         out, moved = q.copy(), False
         for e in range(2):
             if in_contact[e]:
@@ -233,8 +255,11 @@ class ReferencePlanner:
             run = tuple((path.run[h] + 1) if vocab.support[cp, h] else 0 for h in range(2))
             if run[0] > vocab.max_contact_run["LH"] or run[1] > vocab.max_contact_run["RH"]:
                 continue  # MAXCONTACTDUREXCEEDED
-            self.validations += 1
             distance = path.distance + float(self.trans[last, cp])
+            turn = abs(self._facing(distance)[1] - self._facing(path.distance)[1])
+            if turn > np.float32(math.radians(self.params.max_turn_deg)):
+                continue  # the path turns more than max_turn_deg over this step
+            self.validations += 1
             # The kernel places the root with float32 distances: do the same.
             checked = self.validate_pose(cp, float(np.float32(distance)), task)
             if checked is None:
@@ -282,7 +307,7 @@ class ReferencePlanner:
                 found=found,
                 reason=reason,
                 log10_prob=path.logp if path else None,
-                poses=self._poses(path) if path else [],
+                poses=set_headings(self._poses(path), task) if path else [],
                 stats=stats,
             )
 

@@ -28,7 +28,7 @@ from afford_jax.collision import drop_overlapping_pairs, pair_blocks, robot_sphe
 from afford_jax.planner._footing import task_footing
 from afford_jax.planner._kernel import Frontier, KernelData, KernelParams, expand_kernel, unpack
 from afford_jax.planner._params import PlannerParams
-from afford_jax.planner._plan import Plan, PlanPose, Task
+from afford_jax.planner._plan import Plan, PlanPose, Task, set_headings
 from afford_jax.planner._problem import Environment, PoseModel
 from afford_jax.robot import EE_NAMES, limb_chains
 
@@ -161,18 +161,29 @@ def kernel_data(
     env: Environment, model: PoseModel, task: Task, params: PlannerParams
 ) -> KernelData:
     """Arrays of the scene, the pose model and the task for the kernels."""
-    world_q_root = model.robot.root_pose(np.zeros(3), task.heading)[3:]
+    course = task.course
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
         terrain=_terrain_map(env, task),
         ground=_f32(_pose_spheres(model).tolerance + env.ground_noise),
         hand_index=env.hand_index,
-        foot_index=task_footing(env, model, task.heading, params.collision_margin).index,
+        foot_index=task_footing(env, model, course, params.collision_margin).index,
         start=_f32(task.start),
-        direction=_f32(task.direction),
-        root_quat=_f32(world_q_root),
+        path=course.arrays(),
+        **path_orientations(model, course),
     )
+
+
+def path_orientations(model: PoseModel, course) -> dict:
+    """The kernel's root orientations of a path (KernelData.path_quat, body_quat): the robot's
+    own ``root_pose`` along each segment's start heading, and facing +x."""
+    robot = model.robot
+    slots = course.arrays().s0.shape[0]
+    h0 = np.zeros(slots)
+    h0[: len(course.heading0)] = course.heading0  # float64, as a straight task always had it
+    quat = np.stack([robot.root_pose(np.zeros(3), float(h))[3:] for h in h0])
+    return {"path_quat": _f32(quat), "body_quat": _f32(robot.root_pose(np.zeros(3), 0.0)[3:])}
 
 
 def _terrain_map(env: Environment, task: Task):
@@ -336,6 +347,7 @@ def plan_path(
         stats["validations_per_s"] = stats["validations"] / kernel_s if kernel_s > 0 else 0.0
         stats["collision_links"] = progress.by_link(data.spheres)
         poses = _trace(nodes, node, model, data.spheres) if nodes and node is not None else []
+        set_headings(poses, task)
         logp = nodes.logp[node] if nodes and node is not None else None
         if not found and nodes is not None and reason is not None:
             reason = progress.explain(reason, env, model, data.spheres, task)
@@ -658,9 +670,7 @@ class _Progress:
             from afford_jax.terrain import blockage
 
             # Where the walkable ground ends within a stride of the farthest pose, and why.
-            ahead = blockage(
-                env.task_terrain(task.start[:2]), task.start, task.direction, task.distance
-            )
+            ahead = blockage(env.task_terrain(task.start[:2]), task.course, task.distance)
             if ahead is not None and ahead[0] <= self.distance + _BLOCK_AHEAD:
                 out += "; " + ahead[2]
         return out

@@ -60,6 +60,9 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
     longest = max(scenario.distances) if scenario.distances else 0.0
     n_st = int(math.floor((longest + 0.5) / s.station_spacing)) + 1
     inside = _hallway_span(scenario, margin=0.1)
+    if scenario.path:  # a path that turns: stations along it, looking along its tangent
+        views += _path_station_views(scenario, s)
+        n_st = 0
     for i in range(n_st):
         along = -0.5 + i * s.station_spacing
         if inside is not None:
@@ -74,6 +77,7 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
         views.append(look_view(p, h + s.side_yaw_deg, s.side_pitch_deg))
         views.append(look_view(p, h - s.side_yaw_deg, s.side_pitch_deg))
     left = np.array([-d[1], d[0], 0.0])
+    course = scenario.course() if scenario.path else None
     for t in scenario.tables:
         # One raised view per ~0.9 m of table length, from the path line, looking across and down.
         a = math.radians(t.yaw_deg)
@@ -83,14 +87,46 @@ def scenario_views(scenario: Scenario, sensor: SensorConfig | None = None) -> li
             base = scenario.table_base(t)
             c = np.array([t.center[0], t.center[1], base])
             c = c + axis * t.size[0] * ((k + 0.5) / n_ov - 0.5)
-            along = (c - start) @ d
-            lat = (c - start) @ left
-            foot = start + d * along  # the point's foot on the path line
+            if course is None:
+                along = (c - start) @ d
+                lat = (c - start) @ left
+                foot = start + d * along  # the point's foot on the path line
+                yaw_path = h
+            else:  # the point's foot on the path, and the path's heading there
+                xy, hp = course.frame(course.project(c[None, :2]))
+                foot, hp = np.array([xy[0, 0], xy[0, 1], 0.0]), float(hp[0])
+                lat = float((c[:2] - foot[:2]) @ np.array([-math.sin(hp), math.cos(hp)]))
+                yaw_path = math.degrees(hp)
             eye = np.array([foot[0], foot[1], base + max(s.overview_height, t.height + 0.6)])
-            yaw = h + (90.0 if lat >= 0 else -90.0)
+            yaw = yaw_path + (90.0 if lat >= 0 else -90.0)
             dz = eye[2] - (base + t.height)
             pitch = math.degrees(math.atan2(dz, max(abs(lat), 1e-3)))
             views.append(look_view(eye, yaw, min(pitch, 80.0)))
+    return views
+
+
+def _path_station_views(scenario: Scenario, s: SensorConfig) -> list[View]:
+    """Stations every ``station_spacing`` along a turning path, from just behind the start to
+    just past its end, each with a forward and two side views along the path's tangent; a
+    station less than 0.1 m inside the hallway's outline is left out."""
+    course = scenario.course()
+    hw = scenario.hallway
+    a = math.radians(hw.yaw_deg)
+    u, v = np.array([math.cos(a), math.sin(a)]), np.array([-math.sin(a), math.cos(a)])
+    n_st = int(math.floor((course.length + 1.0) / s.station_spacing)) + 1
+    views = []
+    for i in range(n_st):
+        (p,), (hd,) = course.frame(np.array([-0.5 + i * s.station_spacing]))
+        rel = p - np.asarray(hw.center, float)
+        if abs(rel @ v) > hw.width / 2 - 0.1 or (
+            hw.end_walls and abs(rel @ u) > hw.length / 2 - 0.1
+        ):
+            continue
+        z = scenario.floor_z + s.eye_height + float(scenario.ground_height(p)) - scenario.floor_z
+        eye, yaw = np.array([p[0], p[1], z]), math.degrees(hd)
+        views.append(look_view(eye, yaw, s.pitch_deg))
+        views.append(look_view(eye, yaw + s.side_yaw_deg, s.side_pitch_deg))
+        views.append(look_view(eye, yaw - s.side_yaw_deg, s.side_pitch_deg))
     return views
 
 

@@ -247,9 +247,13 @@ class Scenario(_Strict):
     start: Vec2
     """Start of the path (x, y) on the floor, metres."""
     heading_deg: float = 0.0
-    """Direction of the straight path, degrees from +x."""
+    """Direction of the straight path (with ``path``: of its first leg), degrees from +x."""
     distances: Annotated[tuple[Distance, ...], Field(min_length=1)] = (2.0, 4.0, 6.0)
     """Path lengths to plan, metres (at least one)."""
+    path: tuple[Vec2, ...] = ()
+    """Waypoints (x, y) the path turns through after ``start``, the last its end (none: the
+    straight path along ``heading_deg``); the corners are rounded (afford_jax.path). Left out
+    of :meth:`model_dump` when empty."""
     hallway: Hallway
     """Floor and walls."""
     tables: tuple[Table, ...] = ()
@@ -280,12 +284,48 @@ class Scenario(_Strict):
             )
         return self
 
+    @pydantic.model_validator(mode="after")
+    def _path_follows_heading(self):
+        if self.path:
+            from afford_jax.path import check_waypoints
+
+            w = check_waypoints(self.waypoints())
+            first = math.degrees(math.atan2(w[1, 1] - w[0, 1], w[1, 0] - w[0, 0]))
+            if abs((first - self.heading_deg + 180.0) % 360.0 - 180.0) > 0.5:
+                raise ValueError(
+                    f"heading_deg {self.heading_deg:g} must be the direction of the path's first "
+                    f"leg, {first:.1f} deg"
+                )
+        return self
+
     @pydantic.model_serializer(mode="wrap")
     def _omit_level_capture(self, handler):
         data = handler(self)
         if isinstance(data, dict) and tuple(self.capture_tilt_deg) == (0.0, 0.0):
             data.pop("capture_tilt_deg", None)
+        if isinstance(data, dict) and not self.path:
+            data.pop("path", None)
         return data
+
+    def waypoints(self) -> np.ndarray:
+        """The path's waypoints from the start (``start`` then ``path``), or the straight
+        path's two ends at the longest distance. Shape: (W, 2)."""
+        if self.path:
+            return np.array([self.start, *self.path], dtype=float)
+        d = self.direction[:2]
+        return np.array([self.start, np.asarray(self.start) + max(self.distances) * d])
+
+    def course(self, corner_radius: float | None = None):
+        """The path as an :class:`afford_jax.path.Path` (corners rounded by ``corner_radius``)."""
+        from afford_jax.path import CORNER_RADIUS
+        from afford_jax.path import Path as GroundPath
+
+        corner_radius = CORNER_RADIUS if corner_radius is None else corner_radius
+        if not self.path:
+            return GroundPath.straight(
+                self.start, math.radians(self.heading_deg), max(self.distances)
+            )
+        return GroundPath.through(self.waypoints(), corner_radius)
 
     def capture_rotation(self) -> np.ndarray:
         """Rotation from the scenario's (level) frame to its capture frame, about :attr:`start_point`:

@@ -400,21 +400,21 @@ _GROUND_REACH = 0.5
 _STEP_AREA = 1.0
 
 
-def blockage(terrain: TaskTerrain, start: np.ndarray, direction: np.ndarray, distance: float):
-    """Where walkable ground along the path ends, and why: ``(s, kind, reason)`` (kind
-    ``"rise"``, ``"drop"``, ``"slope"`` or ``"gap"``) for the first place
-    in the feet's lane (``_BAND`` either side of the line) where the start's region has no
+def blockage(terrain: TaskTerrain, course, distance: float):
+    """Where walkable ground along the path ``course`` (an afford_jax.path.Path) ends, and why:
+    ``(s, kind, reason)`` (kind ``"rise"``, ``"drop"``, ``"slope"`` or ``"gap"``, ``s`` its arc
+    length) for the first place
+    in the feet's lane (``_BAND`` either side of the path) where the start's region has no
     ground for ``_GAP``, where another region's surface lies more than ``max_rise`` above or
     below it (a step too high, a drop), or where a slope steeper than ``max_incline_deg`` lies;
     ``None`` when there is none up to ``distance``."""
     lay = terrain.layers
-    d = np.asarray(direction, float)[:2]
-    d = d / np.linalg.norm(d)
-    left = np.array([-d[1], d[0]])
     step = 0.5 * lay.cell
     s = np.arange(0.0, distance + step, step)
     lat = np.linspace(-_BAND, _BAND, 7)
-    xy = np.asarray(start, float)[:2] + s[:, None, None] * d + lat[None, :, None] * left
+    centre, heading = course.frame(s)
+    left = np.stack([-np.sin(heading), np.cos(heading)], axis=-1)  # (S, 2)
+    xy = centre[:, None, :] + lat[None, :, None] * left[:, None, :]
     h = terrain.at(xy).astype(float)  # (S, 7)
     ny, nx = lay.shape
     ij = lay.cell_of(xy)
