@@ -137,7 +137,7 @@ def table1(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scenarios",
         help="comma-separated scenario names, or the groups paper (the default: the paper's five),"
-        " uneven (step, stairs, ramp, tilted capture) and all",
+        " uneven (step, stairs, ramp, tilted capture), paths (the L corridor) and all",
     )
     p.add_argument(
         "--distances",

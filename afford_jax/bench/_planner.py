@@ -32,14 +32,15 @@ from afford_jax.planner import (
     PlannerParams,
     ReferencePlanner,
     plan_in,
+    plan_scenario_in,
     pose_model,
     scenario_environment,
 )
-from afford_jax.scene import SCENARIO_NAMES, UNEVEN_SCENARIOS, load_scenario
+from afford_jax.scene import PATH_SCENARIOS, SCENARIO_NAMES, UNEVEN_SCENARIOS, load_scenario
 
 FRONTIER = 8  # the fastest beam on the Table I configurations (measured against 4, 16 and 32)
 # Uneven ground (afford_jax.terrain): frontier plans at 4 m, and the perception of each scene.
-TERRAIN_SCENARIOS = UNEVEN_SCENARIOS
+TERRAIN_SCENARIOS = UNEVEN_SCENARIOS + PATH_SCENARIOS
 TERRAIN_DISTANCE = 4.0
 WIDE_FRONTIER = 64  # more validations per second, but more of them per plan
 
@@ -82,10 +83,11 @@ def _record(bench, impl, name, d, plan, batch=1, **extra):
 _FRONTIER_RUNS = 3  # warm runs per frontier record; the record is the median one
 
 
-def _median_plan(env, start, heading, d, params, runs: int = _FRONTIER_RUNS):
-    """The run of median planning time among ``runs`` warm plans (the same plan every time)."""
+def _median_plan(env, sc, d, params, runs: int = _FRONTIER_RUNS):
+    """The run of median planning time among ``runs`` warm plans of scenario ``sc``'s task
+    (the same plan every time)."""
     plans = sorted(
-        (plan_in(env, start, heading, d, params) for _ in range(runs)),
+        (plan_scenario_in(env, sc, d, params) for _ in range(runs)),
         key=lambda p: p.stats["planning_s"],
     )
     return plans[len(plans) // 2]
@@ -147,9 +149,8 @@ def _terrain_records(name: str, params: PlannerParams) -> list[dict]:
     sc = load_scenario(name)
     d = TERRAIN_DISTANCE if TERRAIN_DISTANCE in sc.distances else max(sc.distances)
     env = scenario_environment(name, 0, params.lam)
-    heading = sc.capture_heading()
-    plan_in(env, sc.start, heading, d, params)  # compiles
-    warm = _median_plan(env, sc.start, heading, d, params)
+    plan_scenario_in(env, sc, d, params)  # compiles
+    warm = _median_plan(env, sc, d, params)
     st = env.stats
     perception = {
         "benchmark": "terrain",
@@ -202,12 +203,12 @@ def run(quick: bool) -> list[dict]:
         out.append(_record("plan_exact", "reference", name, d, ref, same_plan=same))
         for params in (beam, wide) if not quick else (beam,):
             plan_in(env, sc.start, heading, d, params)  # compiles
-            warm = _median_plan(env, sc.start, heading, d, params)
+            warm = _median_plan(env, sc, d, params)
             extra = {}
             if params is beam:
                 free = beam.replace(collision_margin=-1.0)
                 plan_in(env, sc.start, heading, d, free)  # compiles
-                off = _median_plan(env, sc.start, heading, d, free)
+                off = _median_plan(env, sc, d, free)
                 out.append(
                     _record(
                         "plan_frontier",

@@ -3,10 +3,13 @@
 :func:`route_to_goal` builds a traversability grid on the task's terrain cells (the region of
 walkable ground under the start, afford_jax.terrain): a cell is free when it is walkable and
 no scene point at body height above the ground there (from :data:`BODY_BAND` above it to the
-robot's height) lies within the body's half-width (:func:`body_half_width`, from the robot's
-collision spheres in the start pose) plus ``clearance`` of it. The shortest route between the
+robot's height) lies within the half-width of the body without its arms
+(:func:`body_half_width`, from the robot's collision spheres in the start pose) plus
+``clearance`` (the collision margin) of it; the arms draw in or lean on what is beside them,
+and the planner's collision test judges every pose. The shortest route between the
 start's and the goal's cells over the free cells (8-connected, edges weighted by length and a
-penalty for passing close to obstacles, so the route keeps to the middle of a passage) comes
+penalty for passing closer to obstacles than twice the arms' reach, so the route keeps to the
+middle of a passage) comes
 from scipy's ``csgraph.dijkstra``; it is then shortened into waypoints by keeping only the
 turns the free cells need (a waypoint is dropped while the straight line past it stays on free
 cells, and on cells :data:`CORNER_ROOM` farther from obstacles, which the rounded corners
@@ -62,9 +65,12 @@ class Route:
         }
 
 
-def body_half_width(model) -> float:
-    """Largest horizontal distance of the robot's collision spheres (centre plus radius) from
-    its root in the start pose, metres (cached per model)."""
+def body_half_width(model, arms: bool = True) -> float:
+    """Half-width of the robot's body in the start pose: the largest sideways (or fore-and-aft)
+    distance of its collision spheres (centre plus radius) from the root, facing along the
+    path, metres; ``arms=False`` leaves out the arms' spheres (groups 1 and 2, the hands'
+    chains: they hang beside the body, and lean on tables or draw in beside obstacles).
+    Cached per model."""
     from afford_jax._identity_cache import derived
 
     def build() -> float:
@@ -77,9 +83,11 @@ def body_half_width(model) -> float:
         root = robot.root_pose(np.array([0.0, 0.0, float(vocab.root_height[i])]), 0.0)
         c = sphere_centers_np(robot, spheres, np.asarray(vocab.q[i], np.float32), root)
         r = np.asarray(spheres.radius, float)
-        return float(np.max(np.linalg.norm(c[:, :2] - root[:2], axis=1) + r))
+        keep = np.ones(len(r), bool) if arms else ~np.isin(np.asarray(spheres.group), (1, 2))
+        reach = np.maximum(np.abs(c[:, 1] - root[1]), np.abs(c[:, 0] - root[0])) + r
+        return float(np.max(reach[keep]))
 
-    return derived(model, "body_half_width", build)
+    return derived(model, ("body_half_width", arms), build)
 
 
 def free_cells(env, terrain, half_width: float, height: float) -> np.ndarray:
@@ -110,9 +118,10 @@ def free_cells(env, terrain, half_width: float, height: float) -> np.ndarray:
     return np.where(walkable, dist, np.nan)
 
 
-def route_to_goal(env, start_xy, goal, params, model, clearance: float = 0.05) -> Route:
+def route_to_goal(env, start_xy, goal, params, model, clearance: float | None = None) -> Route:
     """The route from ``start_xy`` to ``goal`` (levelled frame) over free cells (module
-    docstring); ``Route.waypoints`` None with the reason when there is none."""
+    docstring); ``Route.waypoints`` None with the reason when there is none. ``clearance``
+    defaults to the planner's ``collision_margin`` (0 when the test is off)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import dijkstra
 
@@ -124,7 +133,11 @@ def route_to_goal(env, start_xy, goal, params, model, clearance: float = 0.05) -
     if np.linalg.norm(goal - start) < 0.05:
         raise ValueError(f"goal {goal.tolist()} is the start")
     terrain = env.task_terrain(start)
-    half = body_half_width(model) + float(clearance)
+    if clearance is None:
+        clearance = max(0.0, float(params.collision_margin))
+    # Free: the body without its arms keeps clear; the route prefers room for the arms too.
+    half = body_half_width(model, arms=False) + float(clearance)
+    roomy = body_half_width(model) + float(clearance)
     none = lambda why: Route(goal, None, why, half_width=half, seconds=time.perf_counter() - t0)  # noqa: E731
     if env.terrain is None or terrain.component < 0:
         return none(f"no walkable ground under the start ({start[0]:.2f}, {start[1]:.2f})")
@@ -156,8 +169,9 @@ def route_to_goal(env, start_xy, goal, params, model, clearance: float = 0.05) -
         return none(why)
     idx = np.full((ny, nx), -1, np.int64)
     idx[free] = np.arange(int(free.sum()))
-    # Edge weight: length, times a penalty that grows towards the clearance boundary.
-    near = np.where(free, np.clip(2.0 - dist / half, 0.0, 1.0), 0.0)
+    # Edge weight: length, times a penalty that grows from twice the arms' reach in towards
+    # the clearance boundary.
+    near = np.where(free, np.clip((2.0 * roomy - dist) / (2.0 * roomy - half), 0.0, 1.0), 0.0)
     rows, cols, wts = [], [], []
     for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):  # each undirected neighbour pair once
         here = (slice(0, ny - dy), slice(max(0, -dx), nx - max(0, dx)))

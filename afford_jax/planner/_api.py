@@ -273,13 +273,26 @@ def plan_scenario(
     source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
     # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
     # heading (or its waypoints) in the capture's frame.
-    if sc.path:
-        plan = plan_in(env, None, 0.0, distance, params, waypoints=_in_capture(sc, sc.waypoints()))
-    else:
-        d = float(sc.distances[0] if distance is None else distance)
-        plan = plan_in(env, sc.start, sc.capture_heading(), d, params)
+    plan = plan_scenario_in(env, sc, distance, params)
     plan.scene_source = source
     return plan
+
+
+def plan_scenario_in(
+    env: Environment,
+    sc: Scenario,
+    distance: float | None = None,
+    params: PlannerParams | None = None,
+    model: PoseModel | None = None,
+) -> Plan:
+    """Plan a scenario's own task in its perceived scene ``env``: its straight path along
+    ``heading_deg`` (``distance`` default: its first), or its ``path`` (default: the whole
+    path), in the capture's frame."""
+    if sc.path:
+        waypoints = _in_capture(sc, sc.waypoints())
+        return plan_in(env, None, 0.0, distance, params, model, waypoints=waypoints)
+    d = float(sc.distances[0] if distance is None else distance)
+    return plan_in(env, sc.start, sc.capture_heading(), d, params, model)
 
 
 def _in_capture(sc: Scenario, xy) -> np.ndarray:

@@ -9,12 +9,12 @@ from pathlib import Path
 from afford_jax._errors import BadInput
 from afford_jax.planner import PlannerParams
 from afford_jax.report._table1 import table1, to_markdown, write_table1
-from afford_jax.scene import SCENARIO_NAMES, UNEVEN_SCENARIOS
+from afford_jax.scene import PATH_SCENARIOS, SCENARIO_NAMES, UNEVEN_SCENARIOS
 
 
 def main(args: argparse.Namespace) -> int:
-    groups = {"paper": SCENARIO_NAMES, "uneven": UNEVEN_SCENARIOS}
-    groups["all"] = SCENARIO_NAMES + UNEVEN_SCENARIOS
+    groups = {"paper": SCENARIO_NAMES, "uneven": UNEVEN_SCENARIOS, "paths": PATH_SCENARIOS}
+    groups["all"] = SCENARIO_NAMES + UNEVEN_SCENARIOS + PATH_SCENARIOS
     names = ",".join(SCENARIO_NAMES) if args.scenarios is None else args.scenarios
     names = ",".join(",".join(groups.get(n.strip(), (n.strip(),))) for n in names.split(","))
     scenarios = list(dict.fromkeys(s.strip() for s in names.split(",") if s.strip()))

@@ -9,6 +9,9 @@ contact end effectors in red, support affordances in green, the scene cloud in g
   FK, one ``Mesh3d`` per drawn pose (each link decimated to at most ``max_faces`` triangles,
   so the file stays a few MB); optionally the spheres as low-poly balls.
 
+The top view also draws a task's path through waypoints (rounded as planned, the waypoints
+dashed) and a routed goal (a star).
+
 Poses are coloured by their recorded ``"clearance"`` (metres from the body to the scene, the
 hands and feet in contact apart; ``"clearance_link"`` names the closest link): bins below
 :data:`LOW_CLEARANCE` stand out in red and drawn thicker. A pose without the record (``null``
@@ -189,6 +192,8 @@ def plot_plan(
             ax.plot(s[:, :, a].T, s[:, :, b].T, c=colour, lw=1.6 if k in low else 0.8, zorder=z)
         for c in drawn.contacts:
             ax.scatter(c[:, a], c[:, b], s=14, c="tab:red", edgecolors="k", lw=0.4, zorder=4)
+        if name == "top view":
+            _draw_path(ax, data)
         ax.set_aspect("equal")
         ax.autoscale_view()
         ax.set_title(
@@ -218,6 +223,23 @@ def plot_plan(
         fig.savefig(path, dpi=120)
         plt.close(fig)
     return fig
+
+
+def _draw_path(ax, data: PlanJSON) -> None:
+    """The task's path (rounded, solid), its waypoints (dashed) and a routed goal (a star)."""
+    path = data.get("path")
+    if path is not None:
+        from afford_jax.path import Path as GroundPath
+
+        course = GroundPath.through(path["waypoints"], path["corner_radius"])
+        xy, _ = course.frame(np.linspace(0.0, course.length, 200))
+        w = np.asarray(path["waypoints"], float)
+        ax.plot(w[:, 0], w[:, 1], ls="--", lw=0.7, c="tab:blue", zorder=1)
+        ax.plot(xy[:, 0], xy[:, 1], lw=1.0, c="tab:blue", alpha=0.6, zorder=1)
+    route = data.get("route")
+    if route is not None:
+        g = route["goal"]
+        ax.scatter([g[0]], [g[1]], marker="*", s=90, c="tab:orange", edgecolors="k", zorder=5)
 
 
 @functools.lru_cache(maxsize=4)

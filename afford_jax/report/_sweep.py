@@ -48,7 +48,7 @@ from concurrent.futures import ThreadPoolExecutor, as_completed
 from pathlib import Path
 
 from afford_jax._errors import BadInput
-from afford_jax.planner import PlannerParams, plan_in, scenario_environment
+from afford_jax.planner import PlannerParams, plan_scenario_in, scenario_environment
 from afford_jax.scene import load_scenario
 
 RESULT_COLUMNS = (
@@ -80,7 +80,7 @@ def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -
     params = PlannerParams(**base).replace(**values)
     sc = load_scenario(name)
     env = scenario_environment(name, seed, params.lam, params.index_cell_size, params.field_cell)
-    plan = plan_in(env, sc.start, math.radians(sc.heading_deg), distance, params)
+    plan = plan_scenario_in(env, sc, distance, params)
     s = plan.stats
     return {
         "scenario": name,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from afford_jax.planner import PlannerParams, plan_in, scenario_environment
+from afford_jax.planner import PlannerParams, plan_scenario_in, scenario_environment
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
 # The paper's Table I: scenario -> (affordance extraction ms, sampling size, affordance point
@@ -102,9 +102,8 @@ def table1(
     rows = []
     for name, sc, d in configs:
         env = scenario_environment(name, seed, params.lam, field_cell=params.field_cell)
-        heading = sc.capture_heading()
-        plan_in(env, sc.start, heading, d, params)
-        plan = plan_in(env, sc.start, heading, d, params)
+        plan_scenario_in(env, sc, d, params)  # compiles
+        plan = plan_scenario_in(env, sc, d, params)
         s = plan.stats
         row = {
             "scenario": name,

@@ -36,6 +36,7 @@ from afford_jax.scene._level import (
 from afford_jax.scene._mesh import build_scene_mesh, scene_parts
 from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
+    PATH_SCENARIOS,
     SCENARIO_NAMES,
     UNEVEN_SCENARIOS,
     Box,
@@ -55,6 +56,7 @@ from afford_jax.scene._voxels import voxel_down_sample
 __all__ = [
     "CLOUD_SUFFIXES",
     "SCENARIO_NAMES",
+    "PATH_SCENARIOS",
     "UNEVEN_SCENARIOS",
     "Box",
     "Stairs",

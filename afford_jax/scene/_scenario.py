@@ -31,6 +31,8 @@ from pydantic import BaseModel, ConfigDict, Field
 SCENARIO_NAMES = ("scenario_1a", "scenario_1b", "scenario_2", "scenario_3", "scenario_4")
 UNEVEN_SCENARIOS = ("scenario_step", "scenario_stairs", "scenario_ramp", "scenario_4_tilted")
 """Shipped scenarios beyond the paper's flat hallway: a step, stairs, a ramp, a tilted capture."""
+PATH_SCENARIOS = ("scenario_corner",)
+"""Shipped scenarios whose path turns (``path``): an L-shaped corridor."""
 
 MAX_SCENE_OBJECTS = 200
 """Most tables, ramps and boxes in one scenario, together (the shipped ones have 0-3)."""
