@@ -158,7 +158,7 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
 
     from afford_jax.robot import limb_chains, solve_limb_chains
     from afford_jax.robot._cli import fk_targets
-    from afford_jax.robot._transforms import mtv, pose_to_rt
+    from afford_jax.robot._transforms import matvec_transposed, pose_to_rt
 
     n = 400  # below the queue's batch size: the reference is the plain loop
     ee, targets, root = fk_targets(robot, n, seed=31)
@@ -168,7 +168,7 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
     @jax.jit
     def solve(chains, targets, root):
         rr, rt = pose_to_rt(root.T)
-        local = mtv(rr, targets.T - rt).T
+        local = matvec_transposed(rr, targets.T - rt).T
         return [
             solve_limb_chains(chains, local, 1e-3, 0.02, pace=8.0, max_iters=it, stragglers=s)
             for it, s in [(24, 0), (24, 16), (24, 32), (2, 0)]

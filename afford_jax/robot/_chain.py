@@ -16,7 +16,7 @@ import jax.numpy as jnp
 
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._fk import padded_q
-from afford_jax.robot._transforms import compose, cross, joint_motion, mv, pose_to_rt
+from afford_jax.robot._transforms import compose, cross, joint_motion, matvec, pose_to_rt
 
 
 def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
@@ -43,7 +43,7 @@ def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
             ax = jnp.broadcast_to(arrays.axis[li][:, None], (3, b))
             mr, mt = joint_motion(jnp.full((b,), jt), ax, val)
             cum_r, cum_t = compose(cum_r, cum_t, mr, mt)
-    gs_t.append(cum_t + mv(cum_r, jnp.broadcast_to(arrays.ee_offset[e][:, None], (3, b))))
+    gs_t.append(cum_t + matvec(cum_r, jnp.broadcast_to(arrays.ee_offset[e][:, None], (3, b))))
     gs_r.append(cum_r)
     while len(gs_r) < L + 1:  # pad shorter limbs with identity segments after the tail
         gs_r.append(jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b)))
@@ -86,7 +86,7 @@ def chain_forward(g_r, g_t, axis, jtype, qc):
     origins, axes = [], []
     for k in range(qc.shape[0]):
         origins.append(t)
-        axes.append(mv(r, axis[:, k]))  # the axis is unchanged by its own rotation
+        axes.append(matvec(r, axis[:, k]))  # the axis is unchanged by its own rotation
         mr, mt = joint_motion(jtype[k], axis[:, k], qc[k])
         r, t = compose(r, t, mr, mt)
         r, t = compose(r, t, g_r[:, :, k + 1], g_t[:, k + 1])
@@ -105,10 +105,10 @@ def _limb_jacobian(arrays: RobotArrays, q, root, ee):
     qc, axis, jtype, _, _ = chain_state(arrays, q_batch_last, ee)
     p_root, jac_root = chain_forward(g_r, g_t, axis, jtype, qc)
     world_r_root, world_t_root = pose_to_rt(root.T)
-    p_world = world_t_root + mv(world_r_root, p_root)
+    p_world = world_t_root + matvec(world_r_root, p_root)
     jac_world = sum(
         world_r_root[:, j, None] * jac_root[None, j] for j in range(3)
-    )  # world-frame columns, (3, L, B); unrolled, see _transforms.mm
+    )  # world-frame columns, (3, L, B); unrolled, see _transforms.matmul
     return p_world.T, jnp.transpose(jac_world, (2, 0, 1))
 
 

@@ -33,7 +33,14 @@ from afford_jax._jit import KernelJit
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._chain import chain_segments, chain_state
-from afford_jax.robot._transforms import cross, mm, mtv, mv, pose_to_rt, safe_norm
+from afford_jax.robot._transforms import (
+    cross,
+    matmul,
+    matvec,
+    matvec_transposed,
+    pose_to_rt,
+    safe_norm,
+)
 
 
 @jdc.pytree_dataclass
@@ -166,7 +173,7 @@ def _expand(g_r, g_t, axis):
     eye = jnp.broadcast_to(jnp.eye(3, dtype=g_r.dtype)[:, :, None, None], (3, 3, 1, fr.shape[-1]))
     left = jnp.swapaxes(jnp.concatenate([eye, fr], 2), 0, 1)  # A_{k-1}ᵀ, A_{-1} = I
     right = jnp.concatenate([fr, eye], 2)  # A_k, A_L = I
-    return mm(mm(left, g_r), right), mv(left, g_t)
+    return matmul(matmul(left, g_r), right), matvec(left, g_t)
 
 
 def _chain_point(chain: _Chain, qc):
@@ -703,7 +710,7 @@ def _solve_ik_impl(
 ) -> IKResult:
     world_r_root, world_t_root = pose_to_rt(root.T)
     # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    target_root = mtv(world_r_root, target.T - world_t_root).T  # (B, 3)
+    target_root = matvec_transposed(world_r_root, target.T - world_t_root).T  # (B, 3)
     chains = limb_chains(arrays, q0, ee)
     qc, err, converged = solve_limb_chains(
         chains,

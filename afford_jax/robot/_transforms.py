@@ -24,26 +24,26 @@ def _total(terms: Iterable[jax.Array]) -> jax.Array:
     return cast(jax.Array, sum(terms))
 
 
-def mm(a: jax.Array, b: jax.Array) -> jax.Array:
+def matmul(a: jax.Array, b: jax.Array) -> jax.Array:
     """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
     # Unrolled over k: XLA CPU (jaxlib 0.10.2) miscompiles sum(a[:, :, None] * b[None], 1)
     # once the batch exceeds ~10k elements (wrong values, no error).
     return _total(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
 
 
-def mv(a: jax.Array, v: jax.Array) -> jax.Array:
+def matvec(a: jax.Array, v: jax.Array) -> jax.Array:
     """Matrix-vector product ``(n, k, *batch) x (k, *batch) -> (n, *batch)``."""
     return _total(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
 
 
-def mtv(a: jax.Array, v: jax.Array) -> jax.Array:
+def matvec_transposed(a: jax.Array, v: jax.Array) -> jax.Array:
     """Transposed matrix-vector product ``aᵀ v``: ``(k, n, *batch) x (k, *batch) -> (n, *batch)``."""
     return _total(a[k] * v[k : k + 1] for k in range(a.shape[0]))
 
 
 def compose(ra, ta, rb, tb):
     """(R, t) of the transform a ∘ b."""
-    return mm(ra, rb), ta + mv(ra, tb)
+    return matmul(ra, rb), ta + matvec(ra, tb)
 
 
 # Cody-Waite split of pi/2 (the first two parts exact in float32, with trailing zero bits) and
