@@ -19,11 +19,11 @@ from afford_jax.robot._fk import padded_q
 from afford_jax.robot._transforms import compose, cross, joint_motion, matvec, pose_to_rt
 
 
-def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
+def _segments_of(arrays: RobotArrays, q0_batch_last: jax.Array, e: int):
     """Segments of end effector ``e`` (static) for every lane: (3, 3, L+1, B), (3, L+1, B)."""
-    b, L = q0_bl.shape[1], arrays.chain_q.shape[1]
+    b, L = q0_batch_last.shape[1], arrays.chain_q.shape[1]
     dt = arrays.origin.dtype
-    n_q = q0_bl.shape[0]
+    n_q = q0_batch_last.shape[0]
     cb = arrays.root_from_base
     cum_r = jnp.broadcast_to(cb[:3, :3, None], (3, 3, b))
     cum_t = jnp.broadcast_to(cb[:3, 3, None], (3, b))
@@ -39,7 +39,7 @@ def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
             cum_r = jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b))
             cum_t = jnp.zeros((3, b), dt)
         elif jt != 0 and qi < n_q:  # a joint outside the limb, held at q0
-            val = arrays.qmul[li] * q0_bl[qi] + arrays.qoff[li]
+            val = arrays.qmul[li] * q0_batch_last[qi] + arrays.qoff[li]
             ax = jnp.broadcast_to(arrays.axis[li][:, None], (3, b))
             mr, mt = joint_motion(jnp.full((b,), jt), ax, val)
             cum_r, cum_t = compose(cum_r, cum_t, mr, mt)
@@ -51,7 +51,7 @@ def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
     return jnp.stack(gs_r, axis=2), jnp.stack(gs_t, axis=1)
 
 
-def chain_segments(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
+def chain_segments(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array):
     """Constant segments of each lane's chain, root-link frame: (3, 3, L+1, B), (3, L+1, B).
 
     Each of the four limbs is built with static structure for every lane and the
@@ -60,22 +60,22 @@ def chain_segments(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
     get zero segments.
     """
     n_l = arrays.chain_q.shape[1]
-    b = q0_bl.shape[1]
+    b = q0_batch_last.shape[1]
     dt = arrays.origin.dtype
     acc = (jnp.zeros((3, 3, n_l + 1, b), dt), jnp.zeros((3, n_l + 1, b), dt))
     for e in range(arrays.ee_link.shape[0]):
 
         def put(acc, e=e):
-            r_e, t_e = _segments_of(arrays, q0_bl, e)
+            r_e, t_e = _segments_of(arrays, q0_batch_last, e)
             return jnp.where(ee == e, r_e, acc[0]), jnp.where(ee == e, t_e, acc[1])
 
         acc = jax.lax.cond(jnp.any(ee == e), put, lambda acc: acc, acc)
     return acc
 
 
-def chain_state(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
+def chain_state(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array):
     """Per-lane chain tables, batch-last: ``qc``, axis (3, L, B), type, lower, upper (padding 0)."""
-    qc = jnp.take_along_axis(padded_q(q0_bl), arrays.chain_q[ee].T, axis=0)  # (L, B)
+    qc = jnp.take_along_axis(padded_q(q0_batch_last), arrays.chain_q[ee].T, axis=0)  # (L, B)
     axis = jnp.transpose(arrays.chain_axis[ee], (2, 1, 0))
     return qc, axis, arrays.chain_type[ee].T, arrays.chain_lower[ee].T, arrays.chain_upper[ee].T
 

@@ -40,9 +40,9 @@ from afford_jax.robot._transforms import sincos
 _BLOCK = 8  # batch block kept minor-most (one AVX2 vector of float32)
 
 
-def padded_q(q_bl: jax.Array) -> jax.Array:
+def padded_q(q_batch_last: jax.Array) -> jax.Array:
     """``q`` batch-last ``(n_q, B)`` with a zero row appended, so index n_q reads 0."""
-    return jnp.concatenate([q_bl, jnp.zeros_like(q_bl[:1])], axis=0)
+    return jnp.concatenate([q_batch_last, jnp.zeros_like(q_batch_last[:1])], axis=0)
 
 
 def _skew(a: jax.Array) -> jax.Array:

@@ -587,10 +587,10 @@ class LimbChains:
 
 def limb_chains(arrays: RobotArrays, q0: jax.Array, ee: jax.Array) -> LimbChains:
     """:class:`LimbChains` of end effectors ``ee (B,)`` from configurations ``q0 (B, n_q)`` (traceable)."""
-    q0_bl = jnp.asarray(q0, arrays.origin.dtype).T
+    q0_batch_last = jnp.asarray(q0, arrays.origin.dtype).T
     ee = jnp.asarray(ee, jnp.int32)
-    g_r, g_t = chain_segments(arrays, q0_bl, ee)
-    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
+    g_r, g_t = chain_segments(arrays, q0_batch_last, ee)
+    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_batch_last, ee)
     return chains_from_segments(
         g_r, g_t, axis, jtype, lo, hi, qc0, jnp.asarray(arrays.chain_q)[ee].T
     )

@@ -122,9 +122,9 @@ def joint_motion(jtype: jax.Array, axis: jax.Array, value: jax.Array):
     return rotation_about(axis, angle), axis * shift[None]
 
 
-def pose_to_rt(pose_bl: jax.Array):
+def pose_to_rt(pose_batch_last: jax.Array):
     """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
-    return _quat.to_matrix_bl(pose_bl[3:7]), pose_bl[:3]
+    return _quat.to_matrix_bl(pose_batch_last[3:7]), pose_batch_last[:3]
 
 
 def safe_norm(v: jax.Array) -> jax.Array:
