@@ -265,7 +265,7 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     import jax.numpy as jnp
     from scipy.spatial.transform import Rotation
 
-    from afford_jax.robot._chain import chain_forward
+    from afford_jax.robot._chain import ChainJoints, chain_forward
     from afford_jax.robot._ik import _chain_point, chains_from_segments
 
     rng = np.random.default_rng(3)
@@ -288,9 +288,11 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     axis_bl = f(np.transpose(axis, (2, 1, 0)))
     jtype_bl = jnp.asarray(jtype.T, jnp.int32)
     zeros = jnp.zeros((L, b), jnp.float32)
-    chains = chains_from_segments(
-        g_r_bl, g_t_bl, axis_bl, jtype_bl, zeros, zeros, zeros, jnp.zeros((L, b), jnp.int32)
-    )
+    joints = ChainJoints(
+        slot=jnp.zeros((L, b), jnp.int32), q=zeros, axis=axis_bl, jtype=jtype_bl, lower=zeros,
+        upper=zeros,
+    )  # fmt: skip
+    chains = chains_from_segments(g_r_bl, g_t_bl, joints)
     p, jac = _chain_point(chains.tables().chain, f(qc))
     p_ref, jac_ref = chain_forward(g_r_bl, g_t_bl, axis_bl, jtype_bl, f(qc.T))
     np.testing.assert_allclose(np.asarray(p), np.asarray(p_ref).T, atol=2e-5)

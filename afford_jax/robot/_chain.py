@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import jax_dataclasses as jdc
 
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._fk import padded_q
@@ -73,11 +74,35 @@ def chain_segments(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array)
     return acc
 
 
-def chain_state(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array):
-    """Per-lane chain tables, batch-last: ``qc``, axis (3, L, B), type, lower, upper (padding 0)."""
-    qc = jnp.take_along_axis(padded_q(q0_batch_last), arrays.chain_q[ee].T, axis=0)  # (L, B)
-    axis = jnp.transpose(arrays.chain_axis[ee], (2, 1, 0))
-    return qc, axis, arrays.chain_type[ee].T, arrays.chain_lower[ee].T, arrays.chain_upper[ee].T
+@jdc.pytree_dataclass
+class ChainJoints:
+    """The limb joints of each lane's chain, batch-last (padding joints: type 0, limits 0)."""
+
+    slot: jax.Array
+    """Index of each limb joint in the configuration vector (n_q in padding). Shape: (L, B)."""
+    q: jax.Array
+    """Values of the limb joints in ``q0``. Shape: (L, B)."""
+    axis: jax.Array
+    """Joint axes in the joints' frames. Shape: (3, L, B)."""
+    jtype: jax.Array
+    """Joint types (1 revolute, 2 prismatic, 0 padding). Shape: (L, B)."""
+    lower: jax.Array
+    """Lower joint limits. Shape: (L, B)."""
+    upper: jax.Array
+    """Upper joint limits. Shape: (L, B)."""
+
+
+def chain_joints(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array) -> ChainJoints:
+    """The :class:`ChainJoints` of end effectors ``ee (B,)`` at configurations ``q0 (n_q, B)``."""
+    slot = jnp.asarray(arrays.chain_q)[ee].T
+    return ChainJoints(
+        slot=slot,
+        q=jnp.take_along_axis(padded_q(q0_batch_last), slot, axis=0),
+        axis=jnp.transpose(arrays.chain_axis[ee], (2, 1, 0)),
+        jtype=arrays.chain_type[ee].T,
+        lower=arrays.chain_lower[ee].T,
+        upper=arrays.chain_upper[ee].T,
+    )
 
 
 def chain_forward(g_r, g_t, axis, jtype, qc):
@@ -102,8 +127,8 @@ def chain_forward(g_r, g_t, axis, jtype, qc):
 def _limb_jacobian(arrays: RobotArrays, q, root, ee):
     q_batch_last = q.T  # (n_q, B)
     g_r, g_t = chain_segments(arrays, q_batch_last, ee)
-    qc, axis, jtype, _, _ = chain_state(arrays, q_batch_last, ee)
-    p_root, jac_root = chain_forward(g_r, g_t, axis, jtype, qc)
+    joints = chain_joints(arrays, q_batch_last, ee)
+    p_root, jac_root = chain_forward(g_r, g_t, joints.axis, joints.jtype, joints.q)
     world_r_root, world_t_root = pose_to_rt(root.T)
     p_world = world_t_root + matvec(world_r_root, p_root)
     jac_world = sum(

@@ -32,7 +32,7 @@ import numpy as np
 from afford_jax._jit import KernelJit
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._chain import chain_segments, chain_state
+from afford_jax.robot._chain import ChainJoints, chain_joints, chain_segments
 from afford_jax.robot._transforms import (
     cross,
     matmul,
@@ -590,27 +590,24 @@ def limb_chains(arrays: RobotArrays, q0: jax.Array, ee: jax.Array) -> LimbChains
     q0_batch_last = jnp.asarray(q0, arrays.origin.dtype).T
     ee = jnp.asarray(ee, jnp.int32)
     g_r, g_t = chain_segments(arrays, q0_batch_last, ee)
-    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_batch_last, ee)
-    return chains_from_segments(
-        g_r, g_t, axis, jtype, lo, hi, qc0, jnp.asarray(arrays.chain_q)[ee].T
-    )
+    return chains_from_segments(g_r, g_t, chain_joints(arrays, q0_batch_last, ee))
 
 
-def chains_from_segments(g_r, g_t, axis, jtype, lower, upper, q, slot) -> LimbChains:
+def chains_from_segments(g_r, g_t, joints: ChainJoints) -> LimbChains:
     """:class:`LimbChains` from batch-last chain tables (the layout of :mod:`afford_jax.robot._chain`).
 
-    ``g_r (3, 3, L+1, B)`` and ``g_t (3, L+1, B)`` the constant segments, ``axis (3, L, B)``
-    the joint axes; ``jtype``, ``lower``, ``upper``, ``q`` and ``slot`` are ``(L, B)``.
+    ``g_r (3, 3, L+1, B)`` and ``g_t (3, L+1, B)`` the constant segments, ``joints`` the limb
+    joints between them.
     """
-    h_r, h_t = _expand(g_r, g_t, axis)
+    h_r, h_t = _expand(g_r, g_t, joints.axis)
     return LimbChains(
         h_r=jnp.transpose(h_r, (3, 2, 0, 1)),
         h_t=jnp.transpose(h_t, (2, 1, 0)),
-        jtype=jtype.T,
-        lower=lower.T,
-        upper=upper.T,
-        q=q.T,
-        slot=slot.T,
+        jtype=joints.jtype.T,
+        lower=joints.lower.T,
+        upper=joints.upper.T,
+        q=joints.q.T,
+        slot=joints.slot.T,
     )
 
 
