@@ -85,6 +85,6 @@ def planner_model():
 @pytest.fixture(scope="session")
 def planner_spheres(planner_model):
     """The collision spheres and self-collision pairs the planner checks with."""
-    from afford_jax.planner._search import _pose_spheres
+    from afford_jax.planner import pose_spheres
 
-    return _pose_spheres(planner_model)
+    return pose_spheres(planner_model)

@@ -17,8 +17,7 @@ import numpy as np
 
 from afford_jax.bench import time_jitted
 from afford_jax.collision import body_clearance, pair_blocks, reference_clearance, tree_distances
-from afford_jax.planner import PlannerParams, pose_model, scenario_environment
-from afford_jax.planner._search import _pose_spheres
+from afford_jax.planner import PlannerParams, pose_model, pose_spheres, scenario_environment
 from afford_jax.scene import SCENARIO_NAMES, load_scenario
 
 BATCH = 16384
@@ -56,7 +55,7 @@ def _clearance_records(quick: bool) -> list[dict]:
     name = "scenario_2"
     sc = load_scenario(name)
     env = scenario_environment(name, 0, params.lam)
-    spheres = _pose_spheres(model)
+    spheres = pose_spheres(model)
     batch = 1024 if quick else BATCH
     q, root, contact, points = _poses(model, sc, batch)
     margin = np.float32(params.collision_margin)

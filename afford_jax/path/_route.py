@@ -69,10 +69,10 @@ def body_half_width(model) -> float:
 
     def build() -> float:
         from afford_jax.collision import sphere_centers_np
-        from afford_jax.planner._search import _pose_spheres
+        from afford_jax.planner import pose_spheres
 
         robot, vocab = model.robot, model.vocab
-        spheres = _pose_spheres(model)
+        spheres = pose_spheres(model)
         i = model.start_id
         root = robot.root_pose(np.array([0.0, 0.0, float(vocab.root_height[i])]), 0.0)
         c = sphere_centers_np(robot, spheres, np.asarray(vocab.q[i], np.float32), root)

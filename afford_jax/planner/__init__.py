@@ -14,7 +14,7 @@ from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import SCHEMA, Plan, PlanJSON, PlanPose, Task, load_plan
 from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
 from afford_jax.planner._reference import ReferencePlanner
-from afford_jax.planner._search import compile_count, plan_path
+from afford_jax.planner._search import compile_count, plan_path, pose_spheres
 
 __all__ = [
     "DEFAULT_SCENARIO",
@@ -38,5 +38,6 @@ __all__ = [
     "plan_scenario_path",
     "plan_to_goal",
     "pose_model",
+    "pose_spheres",
     "scenario_environment",
 ]

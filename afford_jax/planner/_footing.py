@@ -52,10 +52,10 @@ def foot_probe(model) -> tuple[np.ndarray, np.ndarray]:
 
     def build():
         from afford_jax.collision import sphere_centers_np
-        from afford_jax.planner._search import _pose_spheres
+        from afford_jax.planner._search import pose_spheres
 
         robot, vocab = model.robot, model.vocab
-        spheres = _pose_spheres(model)
+        spheres = pose_spheres(model)
         i = model.start_id
         root = robot.root_pose(np.array([0.0, 0.0, float(vocab.root_height[i])]), 0.0)
         q = np.asarray(vocab.q[i], np.float32)

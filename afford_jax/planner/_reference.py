@@ -35,7 +35,7 @@ from afford_jax.planner._kernel import TUCK
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, PlanPose, Task, set_headings
 from afford_jax.planner._problem import Environment, PoseModel
-from afford_jax.planner._search import _model_arrays, _pose_spheres, heap_key
+from afford_jax.planner._search import _model_arrays, heap_key, pose_spheres
 from afford_jax.robot import EE_NAMES
 
 
@@ -67,7 +67,7 @@ class ReferencePlanner:
         self.validations = 0
         self.collide = self.params.collision_margin >= 0
         if self.collide:
-            self.spheres = _pose_spheres(model)
+            self.spheres = pose_spheres(model)
             # The kernel's distance field, read in float64: the same verdicts, so the same plan.
             self.scene = field_distances(env.distance)
             self.ground = float(np.float32(self.spheres.tolerance + env.ground_noise))

@@ -107,8 +107,8 @@ def _build_model_arrays(model: PoseModel, successors: str) -> dict:
     )
     chains, contact = _pose_chains(model.robot.arrays, vocab.q)
     return {
-        "spheres": _pose_spheres(model),
-        "pairs": pair_blocks(_pose_spheres(model)),
+        "spheres": pose_spheres(model),
+        "pairs": pair_blocks(pose_spheres(model)),
         "robot": model.robot.arrays,
         "chains": chains,
         "contact_local": contact.reshape(p, len(EE_NAMES), 3),
@@ -135,7 +135,7 @@ _PAIR_SLACK = 0.03
 SELF_REACH = 0.35
 
 
-def _pose_spheres(model: PoseModel):
+def pose_spheres(model: PoseModel):
     """The robot's spheres and its self-collision pairs, less those within ``_PAIR_SLACK`` of
     each other in a configuration pose of the vocabulary (collision-free by definition) and
     those farther apart than ``SELF_REACH`` in all of them."""
@@ -166,7 +166,7 @@ def kernel_data(
         **_model_arrays(model, params.successors),
         field=env.distance,
         terrain=_terrain_map(env, task),
-        ground=_f32(_pose_spheres(model).tolerance + env.ground_noise),
+        ground=_f32(pose_spheres(model).tolerance + env.ground_noise),
         hand_index=env.hand_index,
         foot_index=task_footing(env, model, course, params.collision_margin).index,
         start=_f32(task.start),
