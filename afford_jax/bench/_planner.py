@@ -111,8 +111,7 @@ def _sweep_records(params: PlannerParams) -> list[dict]:
     second and its wall time moves by a third between runs on a shared machine, so each
     record is the median of ``_SWEEP_RUNS`` sweeps, with the slowest and fastest beside it.
     """
-    from afford_jax.report import sweep
-    from afford_jax.report._sweep import default_workers
+    from afford_jax.report import default_workers, sweep
 
     grid = {"frontier": [params.frontier]}
     sweep(grid, list(SCENARIO_NAMES), [2.0], workers=1)  # compiles
