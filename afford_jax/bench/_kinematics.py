@@ -124,20 +124,21 @@ def _urdf_root(robot, chain64):
 
 
 def _fk_records(robot, chain32, base_pose_root, batches) -> list[dict]:
+    import jax
     import jax.numpy as jnp
     import torch
 
-    from afford_jax.robot._fk import _fk_links
+    from afford_jax._jit import CPU_OPTIONS
+    from afford_jax.robot import fk_links
 
+    kernel = jax.jit(fk_links, compiler_options=CPU_OPTIONS)  # compiled as its top-level call is
     order = [robot.joint_names.index(n) for n in chain32.get_joint_parameter_names()]
     rng = np.random.default_rng(0)
     out = []
     for b in batches:
         q = rng.uniform(robot.lower, robot.upper, (b, robot.n_q)).astype(np.float32)
         root = np.tile(base_pose_root, (b, 1)).astype(np.float32)
-        call, compile_s, _ = compile_warm(
-            _fk_links.top, robot.arrays, jnp.asarray(q), jnp.asarray(root)
-        )
+        call, compile_s, _ = compile_warm(kernel, robot.arrays, jnp.asarray(q), jnp.asarray(root))
         th = torch.as_tensor(q[:, order])
         with torch.no_grad():
             timed, _, threads = _against_pk(
@@ -215,12 +216,12 @@ def _ik_records(robot, urdf, chain64, base_pose_root, batches) -> list[dict]:
     import torch
 
     from afford_jax._jit import CPU_OPTIONS
-    from afford_jax.robot._ik import DAMPING, MAX_STEP, _solve_ik
+    from afford_jax.robot import IK_DAMPING, IK_MAX_STEP, solve_ik
 
     # Zero contact offsets: both solvers aim at the contact link's origin.
     arrays = jdc.replace(robot.arrays, ee_offset=np.zeros_like(robot.arrays.ee_offset))
-    kernel = jax.jit(  # the static options bound; compiled as solve_ik's top-level jit is
-        lambda *a: _solve_ik.fn(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS),
+    kernel = jax.jit(  # the static options bound; compiled as solve_ik's top-level call is
+        lambda *a: solve_ik(*a, max_iters=_ITERS, early_exit=True, restarts=_RESTARTS),
         compiler_options=CPU_OPTIONS,
     )
     chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
@@ -238,8 +239,8 @@ def _ik_records(robot, urdf, chain64, base_pose_root, batches) -> list[dict]:
                 jnp.asarray(target, f32),
                 jnp.asarray(np.tile(base_pose_root, (b, 1)), f32),
                 jnp.asarray(_TOL, f32),
-                jnp.asarray(DAMPING, f32),  # robot.ik's defaults
-                jnp.asarray(MAX_STEP, f32),
+                jnp.asarray(IK_DAMPING, f32),  # robot.ik's defaults
+                jnp.asarray(IK_MAX_STEP, f32),
             )
             compiled, ours_all = {}, []
             for pace in _PACES:

@@ -9,13 +9,23 @@ and is never copied into this repository.
 from afford_jax.robot._arrays import RobotArrays, build_arrays
 from afford_jax.robot._chain import limb_jacobian
 from afford_jax.robot._fk import contact_points, fk_links
-from afford_jax.robot._ik import IKResult, LimbChains, limb_chains, solve_ik, solve_limb_chains
+from afford_jax.robot._ik import (
+    IK_DAMPING,
+    IK_MAX_STEP,
+    IKResult,
+    LimbChains,
+    limb_chains,
+    solve_ik,
+    solve_limb_chains,
+)
 from afford_jax.robot._profile import EE_NAMES, RobotProfile, available_profiles, load_profile
 from afford_jax.robot._robot import Robot
 from afford_jax.robot._urdf import UrdfTree, parse_urdf
 
 __all__ = [
     "EE_NAMES",
+    "IK_DAMPING",
+    "IK_MAX_STEP",
     "IKResult",
     "LimbChains",
     "Robot",

@@ -239,8 +239,8 @@ _STAGED_FIRST = 2
 
 
 # Defaults of the solver's traced options (robot.ik, solve_ik, solve_limb_chains).
-DAMPING = 0.02  # λ, m
-MAX_STEP = 0.5  # rad per iteration
+IK_DAMPING = 0.02  # λ, m
+IK_MAX_STEP = 0.5  # rad per iteration
 
 
 def _restart_fractions(r: int, n: int) -> np.ndarray:
@@ -616,7 +616,7 @@ def solve_limb_chains(
     goal: jax.Array,
     tol,
     damping,
-    max_step=MAX_STEP,
+    max_step=IK_MAX_STEP,
     pace=0.0,
     active_set=True,
     *,
@@ -737,8 +737,8 @@ def solve_ik(
     target,
     root,
     tol=1e-3,
-    damping=DAMPING,
-    max_step=MAX_STEP,
+    damping=IK_DAMPING,
+    max_step=IK_MAX_STEP,
     pace=0.0,
     active_set=True,
     *,

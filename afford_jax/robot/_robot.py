@@ -10,7 +10,7 @@ import numpy as np
 from afford_jax import _quat
 from afford_jax.robot._arrays import RobotArrays, build_arrays
 from afford_jax.robot._fk import contact_points, fk_links
-from afford_jax.robot._ik import DAMPING, MAX_STEP, IKResult, solve_ik
+from afford_jax.robot._ik import IK_DAMPING, IK_MAX_STEP, IKResult, solve_ik
 from afford_jax.robot._profile import EE_NAMES, RobotProfile, load_profile
 from afford_jax.robot._urdf import parse_urdf
 
@@ -144,8 +144,8 @@ class Robot:
         targets,
         roots,
         tol: float = 1e-3,
-        damping: float = DAMPING,
-        max_step: float = MAX_STEP,
+        damping: float = IK_DAMPING,
+        max_step: float = IK_MAX_STEP,
         max_iters: int = 64,
         restarts: int = 0,
         pace: float = 0.0,
