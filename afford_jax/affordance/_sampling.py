@@ -80,6 +80,11 @@ def yaw_angles(n_yaw: int) -> np.ndarray:
     return (np.arange(n_yaw) * (math.pi / n_yaw)).astype(np.float32)
 
 
+def sampling_capacity(n_positions: int) -> int:
+    """Slots of the sampling kernel for ``n_positions`` grid positions: a power of two, at least 1024."""
+    return next_pow2(n_positions, 1024)
+
+
 def make_grid(prims: PrimitiveArrays, n_real: int, spacing: float) -> tuple[SampleGrid, int]:
     """Host: grid layout for the first ``n_real`` primitives; returns it and the number of positions."""
     verts = np.asarray(prims.vertices)
@@ -239,7 +244,7 @@ def support_affordances(
     t0 = time.perf_counter()
     prims = pack_primitives(prims_list, max_edges=ap.max_edges, ground_z=ground_z)
     grid, n_pos = make_grid(prims, len(prims_list), ap.spacing)
-    cap = next_pow2(n_pos, 1024)
+    cap = sampling_capacity(n_pos)
     t_pack = time.perf_counter() - t0
     tc = time.perf_counter()
     kernel = _compiled(prims, grid, yaws, bp, cap)

@@ -29,13 +29,14 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     from afford_jax.affordance import (
         AffordanceParams,
         build_index,
+        filter_samples,
         make_grid,
         pack_primitives,
+        sample_beliefs,
+        sampling_capacity,
         support_affordances,
         yaw_angles,
     )
-    from afford_jax.affordance._geometry import next_pow2
-    from afford_jax.affordance._sampling import _filter, _sample_beliefs
     from afford_jax.bench.baselines import sample_beliefs_numpy
 
     ap = AffordanceParams.load()
@@ -43,23 +44,17 @@ def _pipeline_records(name: str, prims, spacing: float | None, label: str) -> li
     sp = ap.spacing if spacing is None else spacing
     pa = pack_primitives(prims, max_edges=ap.max_edges)
     grid, n = make_grid(pa, len(prims), sp)
-    cap = next_pow2(n, 1024)
+    cap = sampling_capacity(n)
     yaws = jnp.asarray(yaw_angles(ap.n_yaw))
     lam = jnp.float32(ap.lam)
 
     def pipeline(pa, grid, yaws, bp, lam):
-        b = _sample_beliefs(pa, grid, yaws, bp, cap)
-        return _filter(b, lam), b.expectation
+        b = sample_beliefs(pa, grid, yaws, bp, capacity=cap)
+        return filter_samples(b, lam), b.expectation
 
-    fn = jax.jit(pipeline)
+    fn = jax.jit(pipeline)  # the two jitted kernels traced into one
     compile_s, run_s, (keep, e) = time_jitted(fn, pa, grid, yaws, bp, lam)
-    mask_samples = int(
-        np.asarray(
-            jax.jit(lambda *a: _sample_beliefs(a[0], a[1], a[2], a[3], cap).sample)(
-                pa, grid, yaws, bp
-            )
-        ).sum()
-    )
+    mask_samples = int(np.asarray(sample_beliefs(pa, grid, yaws, bp, capacity=cap).sample).sum())
     samples = mask_samples * ap.n_yaw
 
     def numpy_pipeline():

@@ -1,7 +1,7 @@
 """The baselines the benchmarks and tests compare the kernels with (host, numpy and scipy).
 
 :func:`sample_beliefs_numpy`: the sampling and belief evaluation of
-``afford_jax.affordance`` (``_sampling._sample_beliefs``; the formulas in ``_belief.py`` and
+``afford_jax.affordance`` (``sample_beliefs``; the formulas in ``_belief.py`` and
 ``_functions.py``) as straightforward vectorized numpy over the same packed primitives and
 grid, in float64. :func:`radius_query_ckdtree`: the support index's radius query answered by
 scipy's ``cKDTree``.
