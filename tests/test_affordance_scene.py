@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from afford_jax.affordance import build_index, plot_support, radius_query_jit, support_affordances
+from afford_jax.affordance import build_index, radius_query_jit, support_affordances
+from afford_jax.report import plot_support
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,8 @@ queries inside jitted kernels. Every modelling choice is documented in the
 module that makes it: ``_belief.py`` (mass functions, Dempster's rule,
 conjunction, pignistic E), ``_functions.py`` (Theta_Horizontal, Theta_Fixed,
 Theta_G-Platform, Theta_Support), ``_sampling.py`` (S_p and P), ``_grid.py``
-(index, capacity, ties); parameters in ``params.yaml``.
+(index, capacity, ties); parameters in ``params.yaml``. The support figure is
+``afford_jax.report.plot_support``.
 """
 
 from afford_jax.affordance._belief import (
@@ -44,7 +45,6 @@ from afford_jax.affordance._grid import (
     radius_query_jit,
 )
 from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
-from afford_jax.affordance._plot import plot_support
 from afford_jax.affordance._ranked import RankedResult, ranked_query
 from afford_jax.affordance._sampling import (
     SampleBeliefs,
@@ -63,7 +63,6 @@ __all__ = [
     "RadiusResult",
     "RankedResult",
     "build_index",
-    "plot_support",
     "radius_query",
     "radius_query_jit",
     "ranked_query",
