@@ -11,10 +11,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from afford_jax.affordance import (
+from afford_jax.affordance import expectation
+from afford_jax.affordance._belief import (
     conjunction,
     dempster,
-    expectation,
     masses,
     soft_threshold,
     support_evidence,

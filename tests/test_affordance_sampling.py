@@ -15,13 +15,12 @@ from afford_jax.affordance import (
     expectation,
     make_grid,
     pack_primitives,
-    polygon_signed_distance,
-    polygon_signed_distance_by_id,
     sample_beliefs,
     support_affordances,
     support_belief,
     yaw_angles,
 )
+from afford_jax.affordance._geometry import polygon_signed_distance, polygon_signed_distance_by_id
 from afford_jax.bench.baselines import sample_beliefs_numpy
 from afford_jax.scene import Primitive
 

@@ -11,32 +11,9 @@ Theta_G-Platform, Theta_Support), ``_sampling.py`` (S_p and P), ``_grid.py``
 ``afford_jax.report.plot_support``.
 """
 
-from afford_jax.affordance._belief import (
-    belief,
-    conjunction,
-    dempster,
-    expectation,
-    masses,
-    plausibility,
-    soft_threshold,
-    support_evidence,
-    threshold_evidence,
-    vacuous,
-)
-from afford_jax.affordance._functions import (
-    fixed_belief,
-    height_evidence,
-    horizontal_belief,
-    platform_belief,
-    primitive_belief,
-    support_belief,
-)
-from afford_jax.affordance._geometry import (
-    PrimitiveArrays,
-    pack_primitives,
-    polygon_signed_distance,
-    polygon_signed_distance_by_id,
-)
+from afford_jax.affordance._belief import expectation
+from afford_jax.affordance._functions import support_belief
+from afford_jax.affordance._geometry import PrimitiveArrays, pack_primitives
 from afford_jax.affordance._grid import (
     GridIndex,
     RadiusResult,
@@ -44,7 +21,7 @@ from afford_jax.affordance._grid import (
     radius_query,
     radius_query_jit,
 )
-from afford_jax.affordance._params import EFFECTORS, AffordanceParams, BeliefParams
+from afford_jax.affordance._params import AffordanceParams, BeliefParams
 from afford_jax.affordance._ranked import RankedResult, ranked_query
 from afford_jax.affordance._sampling import (
     SampleBeliefs,
@@ -59,43 +36,26 @@ from afford_jax.affordance._sampling import (
 )
 
 __all__ = [
-    "GridIndex",
-    "RadiusResult",
-    "RankedResult",
-    "build_index",
-    "radius_query",
-    "radius_query_jit",
-    "ranked_query",
-    "EFFECTORS",
     "AffordanceParams",
     "BeliefParams",
+    "GridIndex",
     "PrimitiveArrays",
+    "RadiusResult",
+    "RankedResult",
     "SampleBeliefs",
     "SampleGrid",
     "SupportCloud",
-    "belief",
-    "conjunction",
-    "dempster",
+    "build_index",
     "expectation",
     "filter_samples",
-    "fixed_belief",
-    "height_evidence",
-    "horizontal_belief",
     "make_grid",
-    "masses",
     "pack_primitives",
-    "plausibility",
-    "platform_belief",
-    "polygon_signed_distance",
-    "polygon_signed_distance_by_id",
-    "primitive_belief",
+    "radius_query",
+    "radius_query_jit",
+    "ranked_query",
     "sample_beliefs",
     "sampling_capacity",
-    "soft_threshold",
     "support_affordances",
     "support_belief",
-    "support_evidence",
-    "threshold_evidence",
-    "vacuous",
     "yaw_angles",
 ]
