@@ -6,18 +6,13 @@ A handful of short motions only (the full 137-motion corpus is built by `afford-
 import numpy as np
 import pytest
 
-from afford_jax.posemodel import (
-    NEUTRAL_POSE,
-    analyse_motion,
-    build_pose_models,
-    demonstration_targets,
-    detect_contacts,
-    read_mmm,
-    retarget,
-    tokens_from_mmm_folder,
-    write_mmm,
-)
+from afford_jax.posemodel import analyse_motion, read_mmm, tokens_from_mmm_folder
+from afford_jax.posemodel._demonstrations import demonstration_targets, retarget
 from afford_jax.posemodel._kinematics import body_model
+from afford_jax.posemodel._mmm import write_mmm
+from afford_jax.posemodel._pipeline import build_pose_models
+from afford_jax.posemodel._segment import detect_contacts
+from afford_jax.posemodel._support import NEUTRAL_POSE
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,8 @@ robot's own IK and FK on the ARMAR-4 URDF.
 import numpy as np
 import pytest
 
-from afford_jax.posemodel import analyse_motion, demonstration_targets, retarget
+from afford_jax.posemodel import analyse_motion
+from afford_jax.posemodel._demonstrations import demonstration_targets, retarget
 from afford_jax.posemodel._gait import (
     EDGE_ROOM,
     FOOT_BACK,

@@ -5,16 +5,9 @@ import itertools
 import numpy as np
 import pytest
 
-from afford_jax.posemodel import (
-    SUPPORT_POSES,
-    max_contact_runs,
-    mirror_points,
-    mirror_support,
-    read_srilm_text,
-    support_mask,
-    support_name,
-    write_srilm_text,
-)
+from afford_jax.posemodel import SUPPORT_POSES
+from afford_jax.posemodel._support import mirror_points, mirror_support, support_mask, support_name
+from afford_jax.posemodel._tokens import max_contact_runs, read_srilm_text, write_srilm_text
 from afford_jax.posemodel._translation import learn_translation
 from afford_jax.robot import EE_NAMES
 

@@ -10,15 +10,13 @@ import torch
 
 from afford_jax import _quat
 from afford_jax.posemodel import (
-    NEUTRAL_POSE,
     SUPPORT_POSES,
     load_default_model,
     load_translation_model,
     load_vocabulary,
-    mirror_points,
-    mirror_support,
     synthetic_token_corpus,
 )
+from afford_jax.posemodel._support import NEUTRAL_POSE, mirror_points, mirror_support
 from afford_jax.posemodel._vocabulary import STAIR_COUNTS
 from afford_jax.robot import EE_NAMES
 

@@ -10,88 +10,28 @@ ARMAR-4 vocabulary, the token corpus (SRILM text), the translation model and
 the default 5-gram interpolated Witten-Bell model (ARPA).
 """
 
-from afford_jax.posemodel._demonstrations import demonstration_targets, retarget, synthetic_motions
-from afford_jax.posemodel._gait import BodyModel, DemoTargets, generate_walk
-from afford_jax.posemodel._hallway import Hallway, Surface, random_hallway, surface_distance
-from afford_jax.posemodel._mmm import read_mmm, tokens_from_mmm_folder, write_mmm
-from afford_jax.posemodel._motion import Motion, MotionAnalysis, analyse_motion
-from afford_jax.posemodel._pipeline import (
-    PoseModels,
-    build_pose_models,
-    load_default_model,
-    regenerate,
-    synthetic_token_corpus,
-)
-from afford_jax.posemodel._segment import Phase, SegmentParams, detect_contacts, support_phases
-from afford_jax.posemodel._support import (
-    NEUTRAL_POSE,
-    SUPPORT_POSES,
-    mirror_points,
-    mirror_support,
-    support_mask,
-    support_name,
-)
-from afford_jax.posemodel._tokens import (
-    classify_phase,
-    max_contact_runs,
-    phase_tokens,
-    read_srilm_text,
-    write_srilm_text,
-)
-from afford_jax.posemodel._translation import (
-    TranslationModel,
-    learn_translation,
-    load_translation_model,
-)
-from afford_jax.posemodel._vocabulary import (
-    DEFAULT_COUNTS,
-    PoseVocabulary,
-    cluster_poses,
-    load_vocabulary,
-)
+from afford_jax.posemodel._demonstrations import synthetic_motions
+from afford_jax.posemodel._mmm import read_mmm, tokens_from_mmm_folder
+from afford_jax.posemodel._motion import Motion, analyse_motion
+from afford_jax.posemodel._pipeline import load_default_model, regenerate, synthetic_token_corpus
+from afford_jax.posemodel._support import SUPPORT_POSES
+from afford_jax.posemodel._tokens import phase_tokens
+from afford_jax.posemodel._translation import TranslationModel, load_translation_model
+from afford_jax.posemodel._vocabulary import PoseVocabulary, load_vocabulary
 
 __all__ = [
-    "DEFAULT_COUNTS",
-    "NEUTRAL_POSE",
     "SUPPORT_POSES",
-    "BodyModel",
-    "DemoTargets",
-    "Hallway",
     "Motion",
-    "MotionAnalysis",
-    "Phase",
-    "PoseModels",
     "PoseVocabulary",
-    "SegmentParams",
-    "Surface",
     "TranslationModel",
     "analyse_motion",
-    "build_pose_models",
-    "classify_phase",
-    "cluster_poses",
-    "demonstration_targets",
-    "detect_contacts",
-    "generate_walk",
-    "learn_translation",
     "load_default_model",
     "load_translation_model",
     "load_vocabulary",
-    "max_contact_runs",
-    "mirror_points",
-    "mirror_support",
     "phase_tokens",
-    "random_hallway",
     "read_mmm",
-    "read_srilm_text",
     "regenerate",
-    "retarget",
-    "support_mask",
-    "support_name",
-    "support_phases",
-    "surface_distance",
     "synthetic_motions",
     "synthetic_token_corpus",
     "tokens_from_mmm_folder",
-    "write_mmm",
-    "write_srilm_text",
 ]
