@@ -167,8 +167,8 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
 
     @jax.jit
     def solve(chains, targets, root):
-        rr, rt = pose_to_rt(root.T)
-        local = matvec_transposed(rr, targets.T - rt).T
+        world_r_root, world_t_root = pose_to_rt(root.T)
+        local = matvec_transposed(world_r_root, targets.T - world_t_root).T
         return [
             solve_limb_chains(chains, local, 1e-3, 0.02, pace=8.0, max_iters=it, stragglers=s)
             for it, s in [(24, 0), (24, 16), (24, 32), (2, 0)]

@@ -25,9 +25,9 @@ def _segments_of(arrays: RobotArrays, q0_batch_last: jax.Array, e: int):
     b, L = q0_batch_last.shape[1], arrays.chain_q.shape[1]
     dt = arrays.origin.dtype
     n_q = q0_batch_last.shape[0]
-    cb = arrays.root_from_base
-    cum_r = jnp.broadcast_to(cb[:3, :3, None], (3, 3, b))
-    cum_t = jnp.broadcast_to(cb[:3, 3, None], (3, b))
+    root_from_base = arrays.root_from_base
+    cum_r = jnp.broadcast_to(root_from_base[:3, :3, None], (3, 3, b))
+    cum_t = jnp.broadcast_to(root_from_base[:3, 3, None], (3, b))
     gs_r, gs_t = [], []
     for li, slot, jt, qi in arrays.paths[e]:  # static structure, unrolled
         org = arrays.origin[li]

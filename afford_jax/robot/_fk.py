@@ -102,14 +102,19 @@ def levels_fk(arrays: RobotArrays, q: jax.Array, root: jax.Array, keep=None):
     bi, bo, _ = batch_blocks(bp)
     terms = _joint_terms(arrays, dt)  # (4, n_links, 3, 4)
     qb = padded_q(q.T).reshape(-1, bo, bi)  # (n_q + 1, bo, bi)
-    rb = root.T.reshape(7, bo, bi)
-    rr = _quat.to_matrix_bl(rb[3:7])  # (3, 3, bo, bi)
-    cb = jnp.asarray(arrays.root_from_base, dt)
-    # world <- base = [rr | rt] ∘ root_from_base, as a 3x4 (3, 4, bo, bi); unrolled sums
-    # (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).
-    w = sum(rr[:, m, None] * cb[m][None, :, None, None] for m in range(3))
-    w = w + jnp.concatenate([jnp.zeros((3, 3, bo, bi), dt), rb[:3, None]], 1)
-    outs = [jnp.transpose(w, (2, 0, 1, 3))[:, None]]  # (bo, 1, 3, 4, bi)
+    world_root = root.T.reshape(7, bo, bi)  # world poses of the root link
+    world_r_root = _quat.to_matrix_bl(world_root[3:7])  # (3, 3, bo, bi)
+    world_t_root = world_root[:3]
+    root_from_base = jnp.asarray(arrays.root_from_base, dt)
+    # world <- base = [world_r_root | world_t_root] ∘ root_from_base, as a 3x4 (3, 4, bo, bi);
+    # unrolled sums (XLA CPU, jaxlib 0.10.2, miscompiles broadcast-multiply-reduce at large batches).
+    world_from_base = sum(
+        world_r_root[:, m, None] * root_from_base[m][None, :, None, None] for m in range(3)
+    )
+    world_from_base = world_from_base + jnp.concatenate(
+        [jnp.zeros((3, 3, bo, bi), dt), world_t_root[:, None]], 1
+    )
+    outs = [jnp.transpose(world_from_base, (2, 0, 1, 3))[:, None]]  # (bo, 1, 3, 4, bi)
     where = {0: (0, 0)}
     e3 = jnp.array([0.0, 0.0, 0.0, 1.0], dt)[None, None, None, :, None]
     levels = []
