@@ -158,7 +158,7 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
 
     from afford_jax.robot import limb_chains, solve_limb_chains
     from afford_jax.robot._cli import fk_targets
-    from afford_jax.robot._transforms import mtv, pose_to_rt
+    from afford_jax.robot._transforms import matvec_transposed, pose_to_rt
 
     n = 400  # below the queue's batch size: the reference is the plain loop
     ee, targets, root = fk_targets(robot, n, seed=31)
@@ -167,8 +167,8 @@ def test_ik_stragglers_take_the_same_steps_as_one_batch(robot):
 
     @jax.jit
     def solve(chains, targets, root):
-        rr, rt = pose_to_rt(root.T)
-        local = mtv(rr, targets.T - rt).T
+        world_r_root, world_t_root = pose_to_rt(root.T)
+        local = matvec_transposed(world_r_root, targets.T - world_t_root).T
         return [
             solve_limb_chains(chains, local, 1e-3, 0.02, pace=8.0, max_iters=it, stragglers=s)
             for it, s in [(24, 0), (24, 16), (24, 32), (2, 0)]
@@ -265,7 +265,7 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     import jax.numpy as jnp
     from scipy.spatial.transform import Rotation
 
-    from afford_jax.robot._chain import chain_forward
+    from afford_jax.robot._chain import ChainJoints, chain_forward
     from afford_jax.robot._ik import _chain_point, chains_from_segments
 
     rng = np.random.default_rng(3)
@@ -288,9 +288,11 @@ def test_ik_chain_point_matches_batch_last_chain_on_oblique_and_prismatic_joints
     axis_bl = f(np.transpose(axis, (2, 1, 0)))
     jtype_bl = jnp.asarray(jtype.T, jnp.int32)
     zeros = jnp.zeros((L, b), jnp.float32)
-    chains = chains_from_segments(
-        g_r_bl, g_t_bl, axis_bl, jtype_bl, zeros, zeros, zeros, jnp.zeros((L, b), jnp.int32)
-    )
+    joints = ChainJoints(
+        slot=jnp.zeros((L, b), jnp.int32), q=zeros, axis=axis_bl, jtype=jtype_bl, lower=zeros,
+        upper=zeros,
+    )  # fmt: skip
+    chains = chains_from_segments(g_r_bl, g_t_bl, joints)
     p, jac = _chain_point(chains.tables().chain, f(qc))
     p_ref, jac_ref = chain_forward(g_r_bl, g_t_bl, axis_bl, jtype_bl, f(qc.T))
     np.testing.assert_allclose(np.asarray(p), np.asarray(p_ref).T, atol=2e-5)

@@ -13,20 +13,21 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import jax_dataclasses as jdc
 
 from afford_jax.robot._arrays import RobotArrays
 from afford_jax.robot._fk import padded_q
-from afford_jax.robot._transforms import compose, cross, joint_motion, mv, pose_to_rt
+from afford_jax.robot._transforms import compose, cross, joint_motion, matvec, pose_to_rt
 
 
-def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
+def _segments_of(arrays: RobotArrays, q0_batch_last: jax.Array, e: int):
     """Segments of end effector ``e`` (static) for every lane: (3, 3, L+1, B), (3, L+1, B)."""
-    b, L = q0_bl.shape[1], arrays.chain_q.shape[1]
+    b, L = q0_batch_last.shape[1], arrays.chain_q.shape[1]
     dt = arrays.origin.dtype
-    n_q = q0_bl.shape[0]
-    cb = arrays.root_from_base
-    cum_r = jnp.broadcast_to(cb[:3, :3, None], (3, 3, b))
-    cum_t = jnp.broadcast_to(cb[:3, 3, None], (3, b))
+    n_q = q0_batch_last.shape[0]
+    root_from_base = arrays.root_from_base
+    cum_r = jnp.broadcast_to(root_from_base[:3, :3, None], (3, 3, b))
+    cum_t = jnp.broadcast_to(root_from_base[:3, 3, None], (3, b))
     gs_r, gs_t = [], []
     for li, slot, jt, qi in arrays.paths[e]:  # static structure, unrolled
         org = arrays.origin[li]
@@ -39,11 +40,11 @@ def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
             cum_r = jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b))
             cum_t = jnp.zeros((3, b), dt)
         elif jt != 0 and qi < n_q:  # a joint outside the limb, held at q0
-            val = arrays.qmul[li] * q0_bl[qi] + arrays.qoff[li]
+            val = arrays.qmul[li] * q0_batch_last[qi] + arrays.qoff[li]
             ax = jnp.broadcast_to(arrays.axis[li][:, None], (3, b))
             mr, mt = joint_motion(jnp.full((b,), jt), ax, val)
             cum_r, cum_t = compose(cum_r, cum_t, mr, mt)
-    gs_t.append(cum_t + mv(cum_r, jnp.broadcast_to(arrays.ee_offset[e][:, None], (3, b))))
+    gs_t.append(cum_t + matvec(cum_r, jnp.broadcast_to(arrays.ee_offset[e][:, None], (3, b))))
     gs_r.append(cum_r)
     while len(gs_r) < L + 1:  # pad shorter limbs with identity segments after the tail
         gs_r.append(jnp.broadcast_to(jnp.eye(3, dtype=dt)[..., None], (3, 3, b)))
@@ -51,7 +52,7 @@ def _segments_of(arrays: RobotArrays, q0_bl: jax.Array, e: int):
     return jnp.stack(gs_r, axis=2), jnp.stack(gs_t, axis=1)
 
 
-def chain_segments(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
+def chain_segments(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array):
     """Constant segments of each lane's chain, root-link frame: (3, 3, L+1, B), (3, L+1, B).
 
     Each of the four limbs is built with static structure for every lane and the
@@ -60,24 +61,48 @@ def chain_segments(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
     get zero segments.
     """
     n_l = arrays.chain_q.shape[1]
-    b = q0_bl.shape[1]
+    b = q0_batch_last.shape[1]
     dt = arrays.origin.dtype
     acc = (jnp.zeros((3, 3, n_l + 1, b), dt), jnp.zeros((3, n_l + 1, b), dt))
     for e in range(arrays.ee_link.shape[0]):
 
         def put(acc, e=e):
-            r_e, t_e = _segments_of(arrays, q0_bl, e)
+            r_e, t_e = _segments_of(arrays, q0_batch_last, e)
             return jnp.where(ee == e, r_e, acc[0]), jnp.where(ee == e, t_e, acc[1])
 
         acc = jax.lax.cond(jnp.any(ee == e), put, lambda acc: acc, acc)
     return acc
 
 
-def chain_state(arrays: RobotArrays, q0_bl: jax.Array, ee: jax.Array):
-    """Per-lane chain tables, batch-last: ``qc``, axis (3, L, B), type, lower, upper (padding 0)."""
-    qc = jnp.take_along_axis(padded_q(q0_bl), arrays.chain_q[ee].T, axis=0)  # (L, B)
-    axis = jnp.transpose(arrays.chain_axis[ee], (2, 1, 0))
-    return qc, axis, arrays.chain_type[ee].T, arrays.chain_lower[ee].T, arrays.chain_upper[ee].T
+@jdc.pytree_dataclass
+class ChainJoints:
+    """The limb joints of each lane's chain, batch-last (padding joints: type 0, limits 0)."""
+
+    slot: jax.Array
+    """Index of each limb joint in the configuration vector (n_q in padding). Shape: (L, B)."""
+    q: jax.Array
+    """Values of the limb joints in ``q0``. Shape: (L, B)."""
+    axis: jax.Array
+    """Joint axes in the joints' frames. Shape: (3, L, B)."""
+    jtype: jax.Array
+    """Joint types (1 revolute, 2 prismatic, 0 padding). Shape: (L, B)."""
+    lower: jax.Array
+    """Lower joint limits. Shape: (L, B)."""
+    upper: jax.Array
+    """Upper joint limits. Shape: (L, B)."""
+
+
+def chain_joints(arrays: RobotArrays, q0_batch_last: jax.Array, ee: jax.Array) -> ChainJoints:
+    """The :class:`ChainJoints` of end effectors ``ee (B,)`` at configurations ``q0 (n_q, B)``."""
+    slot = jnp.asarray(arrays.chain_q)[ee].T
+    return ChainJoints(
+        slot=slot,
+        q=jnp.take_along_axis(padded_q(q0_batch_last), slot, axis=0),
+        axis=jnp.transpose(arrays.chain_axis[ee], (2, 1, 0)),
+        jtype=arrays.chain_type[ee].T,
+        lower=arrays.chain_lower[ee].T,
+        upper=arrays.chain_upper[ee].T,
+    )
 
 
 def chain_forward(g_r, g_t, axis, jtype, qc):
@@ -86,7 +111,7 @@ def chain_forward(g_r, g_t, axis, jtype, qc):
     origins, axes = [], []
     for k in range(qc.shape[0]):
         origins.append(t)
-        axes.append(mv(r, axis[:, k]))  # the axis is unchanged by its own rotation
+        axes.append(matvec(r, axis[:, k]))  # the axis is unchanged by its own rotation
         mr, mt = joint_motion(jtype[k], axis[:, k], qc[k])
         r, t = compose(r, t, mr, mt)
         r, t = compose(r, t, g_r[:, :, k + 1], g_t[:, k + 1])
@@ -102,13 +127,13 @@ def chain_forward(g_r, g_t, axis, jtype, qc):
 def _limb_jacobian(arrays: RobotArrays, q, root, ee):
     q_batch_last = q.T  # (n_q, B)
     g_r, g_t = chain_segments(arrays, q_batch_last, ee)
-    qc, axis, jtype, _, _ = chain_state(arrays, q_batch_last, ee)
-    p_root, jac_root = chain_forward(g_r, g_t, axis, jtype, qc)
+    joints = chain_joints(arrays, q_batch_last, ee)
+    p_root, jac_root = chain_forward(g_r, g_t, joints.axis, joints.jtype, joints.q)
     world_r_root, world_t_root = pose_to_rt(root.T)
-    p_world = world_t_root + mv(world_r_root, p_root)
+    p_world = world_t_root + matvec(world_r_root, p_root)
     jac_world = sum(
         world_r_root[:, j, None] * jac_root[None, j] for j in range(3)
-    )  # world-frame columns, (3, L, B); unrolled, see _transforms.mm
+    )  # world-frame columns, (3, L, B); unrolled, see _transforms.matmul
     return p_world.T, jnp.transpose(jac_world, (2, 0, 1))
 
 

@@ -32,8 +32,15 @@ import numpy as np
 from afford_jax._jit import KernelJit
 from afford_jax._lanes import bucket, map_compact
 from afford_jax.robot._arrays import RobotArrays
-from afford_jax.robot._chain import chain_segments, chain_state
-from afford_jax.robot._transforms import cross, mm, mtv, mv, pose_to_rt, safe_norm
+from afford_jax.robot._chain import ChainJoints, chain_joints, chain_segments
+from afford_jax.robot._transforms import (
+    cross,
+    matmul,
+    matvec,
+    matvec_transposed,
+    pose_to_rt,
+    safe_norm,
+)
 
 
 @jdc.pytree_dataclass
@@ -166,7 +173,7 @@ def _expand(g_r, g_t, axis):
     eye = jnp.broadcast_to(jnp.eye(3, dtype=g_r.dtype)[:, :, None, None], (3, 3, 1, fr.shape[-1]))
     left = jnp.swapaxes(jnp.concatenate([eye, fr], 2), 0, 1)  # A_{k-1}ᵀ, A_{-1} = I
     right = jnp.concatenate([fr, eye], 2)  # A_k, A_L = I
-    return mm(mm(left, g_r), right), mv(left, g_t)
+    return matmul(matmul(left, g_r), right), matvec(left, g_t)
 
 
 def _chain_point(chain: _Chain, qc):
@@ -232,8 +239,8 @@ _STAGED_FIRST = 2
 
 
 # Defaults of the solver's traced options (robot.ik, solve_ik, solve_limb_chains).
-DAMPING = 0.02  # λ, m
-MAX_STEP = 0.5  # rad per iteration
+IK_DAMPING = 0.02  # λ, m
+IK_MAX_STEP = 0.5  # rad per iteration
 
 
 def _restart_fractions(r: int, n: int) -> np.ndarray:
@@ -580,30 +587,27 @@ class LimbChains:
 
 def limb_chains(arrays: RobotArrays, q0: jax.Array, ee: jax.Array) -> LimbChains:
     """:class:`LimbChains` of end effectors ``ee (B,)`` from configurations ``q0 (B, n_q)`` (traceable)."""
-    q0_bl = jnp.asarray(q0, arrays.origin.dtype).T
+    q0_batch_last = jnp.asarray(q0, arrays.origin.dtype).T
     ee = jnp.asarray(ee, jnp.int32)
-    g_r, g_t = chain_segments(arrays, q0_bl, ee)
-    qc0, axis, jtype, lo, hi = chain_state(arrays, q0_bl, ee)
-    return chains_from_segments(
-        g_r, g_t, axis, jtype, lo, hi, qc0, jnp.asarray(arrays.chain_q)[ee].T
-    )
+    g_r, g_t = chain_segments(arrays, q0_batch_last, ee)
+    return chains_from_segments(g_r, g_t, chain_joints(arrays, q0_batch_last, ee))
 
 
-def chains_from_segments(g_r, g_t, axis, jtype, lower, upper, q, slot) -> LimbChains:
+def chains_from_segments(g_r, g_t, joints: ChainJoints) -> LimbChains:
     """:class:`LimbChains` from batch-last chain tables (the layout of :mod:`afford_jax.robot._chain`).
 
-    ``g_r (3, 3, L+1, B)`` and ``g_t (3, L+1, B)`` the constant segments, ``axis (3, L, B)``
-    the joint axes; ``jtype``, ``lower``, ``upper``, ``q`` and ``slot`` are ``(L, B)``.
+    ``g_r (3, 3, L+1, B)`` and ``g_t (3, L+1, B)`` the constant segments, ``joints`` the limb
+    joints between them.
     """
-    h_r, h_t = _expand(g_r, g_t, axis)
+    h_r, h_t = _expand(g_r, g_t, joints.axis)
     return LimbChains(
         h_r=jnp.transpose(h_r, (3, 2, 0, 1)),
         h_t=jnp.transpose(h_t, (2, 1, 0)),
-        jtype=jtype.T,
-        lower=lower.T,
-        upper=upper.T,
-        q=q.T,
-        slot=slot.T,
+        jtype=joints.jtype.T,
+        lower=joints.lower.T,
+        upper=joints.upper.T,
+        q=joints.q.T,
+        slot=joints.slot.T,
     )
 
 
@@ -612,7 +616,7 @@ def solve_limb_chains(
     goal: jax.Array,
     tol,
     damping,
-    max_step=MAX_STEP,
+    max_step=IK_MAX_STEP,
     pace=0.0,
     active_set=True,
     *,
@@ -703,7 +707,7 @@ def _solve_ik_impl(
 ) -> IKResult:
     world_r_root, world_t_root = pose_to_rt(root.T)
     # Work in the root-link frame: the root is fixed, so the chain segments are constants.
-    target_root = mtv(world_r_root, target.T - world_t_root).T  # (B, 3)
+    target_root = matvec_transposed(world_r_root, target.T - world_t_root).T  # (B, 3)
     chains = limb_chains(arrays, q0, ee)
     qc, err, converged = solve_limb_chains(
         chains,
@@ -733,8 +737,8 @@ def solve_ik(
     target,
     root,
     tol=1e-3,
-    damping=DAMPING,
-    max_step=MAX_STEP,
+    damping=IK_DAMPING,
+    max_step=IK_MAX_STEP,
     pace=0.0,
     active_set=True,
     *,

@@ -24,26 +24,26 @@ def _total(terms: Iterable[jax.Array]) -> jax.Array:
     return cast(jax.Array, sum(terms))
 
 
-def mm(a: jax.Array, b: jax.Array) -> jax.Array:
+def matmul(a: jax.Array, b: jax.Array) -> jax.Array:
     """Matrix product ``(n, k, *batch) x (k, m, *batch) -> (n, m, *batch)``."""
     # Unrolled over k: XLA CPU (jaxlib 0.10.2) miscompiles sum(a[:, :, None] * b[None], 1)
     # once the batch exceeds ~10k elements (wrong values, no error).
     return _total(a[:, j, None] * b[None, j] for j in range(a.shape[1]))
 
 
-def mv(a: jax.Array, v: jax.Array) -> jax.Array:
+def matvec(a: jax.Array, v: jax.Array) -> jax.Array:
     """Matrix-vector product ``(n, k, *batch) x (k, *batch) -> (n, *batch)``."""
     return _total(a[:, k] * v[k : k + 1] for k in range(a.shape[1]))
 
 
-def mtv(a: jax.Array, v: jax.Array) -> jax.Array:
+def matvec_transposed(a: jax.Array, v: jax.Array) -> jax.Array:
     """Transposed matrix-vector product ``aᵀ v``: ``(k, n, *batch) x (k, *batch) -> (n, *batch)``."""
     return _total(a[k] * v[k : k + 1] for k in range(a.shape[0]))
 
 
 def compose(ra, ta, rb, tb):
     """(R, t) of the transform a ∘ b."""
-    return mm(ra, rb), ta + mv(ra, tb)
+    return matmul(ra, rb), ta + matvec(ra, tb)
 
 
 # Cody-Waite split of pi/2 (the first two parts exact in float32, with trailing zero bits) and
@@ -122,9 +122,9 @@ def joint_motion(jtype: jax.Array, axis: jax.Array, value: jax.Array):
     return rotation_about(axis, angle), axis * shift[None]
 
 
-def pose_to_rt(pose_bl: jax.Array):
+def pose_to_rt(pose_batch_last: jax.Array):
     """(R (3, 3, *batch), t (3, *batch)) of batch-last poses ``(7, *batch)`` = (x, y, z, qw, qx, qy, qz)."""
-    return _quat.to_matrix_bl(pose_bl[3:7]), pose_bl[:3]
+    return _quat.to_matrix_bl(pose_batch_last[3:7]), pose_batch_last[:3]
 
 
 def safe_norm(v: jax.Array) -> jax.Array:
