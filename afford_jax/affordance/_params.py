@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -79,6 +80,20 @@ class AffordanceParams:
         with open(path) as f:
             raw = yaml.safe_load(f)
         params = cls(raw=raw)
+        params.validate()
+        return params
+
+    def with_effectors(self, overrides: dict) -> AffordanceParams:
+        """These parameters with a robot's effector values (a profile's ``affordance``:
+        effector -> {half_size, height_band}) in place of the file's; no overrides: self."""
+        if not overrides:
+            return self
+        raw = copy.deepcopy(self.raw)
+        for eff, spec in overrides.items():
+            if eff not in raw.get("effectors", {}):
+                raise ValueError(f"unknown effector {eff!r}; available: {sorted(raw['effectors'])}")
+            raw["effectors"][eff].update(copy.deepcopy(spec))
+        params = AffordanceParams(raw=raw)
         params.validate()
         return params
 

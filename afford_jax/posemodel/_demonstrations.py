@@ -75,9 +75,9 @@ def _stair_walk(rng, body, name, rate_hz, length) -> DemoTargets:
     best, best_frames = None, -1
     kept = None  # a climbable ground: only the support is redrawn
     for _ in range(MAX_HALLWAY_DRAWS):
-        hallway = random_stair_hallway(rng, length, support, kept)
+        hallway = random_stair_hallway(rng, length, support, kept, body.scale)
         d = generate_walk(np.random.default_rng(style_seed), hallway, body, name, rate_hz)
-        if sole_clearance(d, foot_z) < -SOLE_TOLERANCE:
+        if sole_clearance(d, foot_z, body.scale) < -SOLE_TOLERANCE:
             kept = None
             continue
         kept = hallway
@@ -142,7 +142,7 @@ def _supported_walk(rng, body, name, rate_hz, length) -> DemoTargets:
     style_seed = int(rng.integers(2**62))
     best, best_frames = None, -1
     for _ in range(MAX_HALLWAY_DRAWS):
-        hallway = random_hallway(rng, length)
+        hallway = random_hallway(rng, length, body.scale)
         d = generate_walk(np.random.default_rng(style_seed), hallway, body, name, rate_hz)
         if _fits(d):
             return d

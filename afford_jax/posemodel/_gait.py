@@ -75,6 +75,10 @@ class BodyModel:
     # foot_reach(dx (N,)) -> (lo, hi) (N,): the root's least and greatest height above a foot
     # contact point ``dx`` ahead of it (walks over uneven ground need it).
     foot_reach: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]] | None = None
+    # The demonstrator's size against ARMAR-4's (the profile's ``demo_scale``): strides,
+    # crouches, sway, soles and the hallways' heights, reaches and stairs are scaled by it
+    # (1: as drawn); a swing's lift clears the floor and is not.
+    scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -121,21 +125,25 @@ def pose_ground(hallway: Hallway, foot_x: np.ndarray, contact: np.ndarray) -> np
     return np.where(contact, under, near).max(axis=1)
 
 
-def sole_clearance(d: DemoTargets, foot_z: np.ndarray) -> float:
+def sole_clearance(d: DemoTargets, foot_z: np.ndarray, scale: float = 1.0) -> float:
     """Least height of a sole above the ground under it over a walk (m; < 0: into a tread).
 
-    foot_z: (2,) the feet's contact points above their soles (the neutral stance's).
+    foot_z: (2,) the feet's contact points above their soles (the neutral stance's); scale:
+    the demonstrator's (``BodyModel.scale``, the sole's length).
     """
     h = d.hallway
+    back, front = FOOT_BACK * scale, FOOT_FRONT * scale
     least = np.inf
     for j, foot in enumerate((LF, RF)):
-        x = d.ee[:, foot, 0] + 0.5 * (FOOT_FRONT - FOOT_BACK)
-        under = h.ground_max_near(x, 0.5 * (FOOT_FRONT + FOOT_BACK))
+        x = d.ee[:, foot, 0] + 0.5 * (front - back)
+        under = h.ground_max_near(x, 0.5 * (front + back))
         least = min(least, float((d.ee[:, foot, 2] - foot_z[j] - under).min()))
     return least
 
 
-def _footholds(hallway: Hallway, stride: float, mode: str, x_end: float) -> list[float]:
+def _footholds(
+    hallway: Hallway, stride: float, mode: str, x_end: float, scale: float = 1.0
+) -> list[float]:
     """Landing positions along the path of the walk's steps (the feet alternate).
 
     On the flat a step lands one stride ahead of the stance foot. Over a change of level a
@@ -145,6 +153,7 @@ def _footholds(hallway: Hallway, stride: float, mode: str, x_end: float) -> list
     """
     seg = hallway.segments()
     starts = seg[1:, 0]
+    back, front = FOOT_BACK * scale, FOOT_FRONT * scale
 
     def index(x):
         return int(np.searchsorted(starts, x, side="right"))
@@ -152,8 +161,8 @@ def _footholds(hallway: Hallway, stride: float, mode: str, x_end: float) -> list
     def place(i, cand):
         x0, x1, _ = seg[i]
         if x1 - x0 < TREAD_MAX:
-            return 0.5 * (x0 + x1) + 0.5 * (FOOT_BACK - FOOT_FRONT)
-        lo, hi = x0 + FOOT_BACK + EDGE_ROOM, x1 - FOOT_FRONT - EDGE_ROOM
+            return 0.5 * (x0 + x1) + 0.5 * (back - front)
+        lo, hi = x0 + back + EDGE_ROOM, x1 - front - EDGE_ROOM
         return float(np.clip(cand, lo, hi))
 
     out: list[float] = []
@@ -190,21 +199,22 @@ def generate_walk(
     # Per-motion style: stride, timing, stance width, pelvis height, swing height.
     # Short, careful steps (a hallway walk, supports or not): a hand placed at one foot's
     # touch-down stays within reach through the other foot's step.
-    stride = float(rng.uniform(0.18, 0.26))
+    sc = body.scale  # the demonstrator's size: strides, crouches and lifts scale with it
+    stride = float(rng.uniform(0.18, 0.26)) * sc
     # Phase boundaries on the frame grid: a swing's first frame is clearly off the floor.
     t_single = dt * round(float(rng.uniform(0.45, 0.6)) / dt)
     t_double = dt * max(2, round(float(rng.uniform(0.12, 0.2)) / dt))
     width = half_width * float(rng.uniform(0.95, 1.15))
-    walk_h = h0 - float(rng.uniform(0.06, 0.14))
-    lift = float(rng.uniform(0.06, 0.10))
-    sway = float(rng.uniform(0.01, 0.03))
+    walk_h = h0 - float(rng.uniform(0.06, 0.14)) * sc
+    lift = float(rng.uniform(0.06, 0.10))  # clears the floor: not scaled
+    sway = float(rng.uniform(0.01, 0.03)) * sc
     t_stand0, t_stand1, t_settle = (dt * round(float(rng.uniform(0.4, 0.7)) / dt) for _ in range(3))
     first = LF if rng.uniform() < 0.5 else RF
     if hallway.ground:
         # Stairs: a deeper crouch (the stance leg reaches down a riser), one gait per walk.
-        walk_h = h0 - float(rng.uniform(*STAIR_CROUCH))
+        walk_h = h0 - float(rng.uniform(*STAIR_CROUCH)) * sc
         mode = "over" if rng.uniform() < STEP_OVER else "to"
-        landings = _footholds(hallway, stride, mode, hallway.length - 0.3)
+        landings = _footholds(hallway, stride, mode, hallway.length - 0.3, sc)
     else:
         # Footsteps: the swing foot goes one stride ahead of the stance foot.
         n_steps = max(2, int((hallway.length - 0.3) // stride))
@@ -264,8 +274,8 @@ def generate_walk(
         step_lift = lift
         if hallway.ground:
             # Enough lift for the sole to clear every level under it along the swing.
-            x = ee[during, foot, 0] + 0.5 * (FOOT_FRONT - FOOT_BACK)
-            under = hallway.ground_max_near(x, 0.5 * (FOOT_FRONT + FOOT_BACK))
+            x = ee[during, foot, 0] + 0.5 * (FOOT_FRONT - FOOT_BACK) * sc
+            under = hallway.ground_max_near(x, 0.5 * (FOOT_FRONT + FOOT_BACK) * sc)
             need = (under + SOLE_CLEARANCE - base) / np.maximum(prof, 0.2)
             step_lift = max(lift, float(need.max(initial=0.0)))
         swings.append((foot, during, prof, base, step_lift))
@@ -412,6 +422,7 @@ def _plan_hand(rng, i, hallway, body, times, root, ground, window, h0, lands, li
     hold (at the crouch the surface asks for); the demonstrator uses every one.
     """
     side = 1 if i == 0 else -1
+    crouch_max = CROUCH_MAX * body.scale
     surfaces = [s for s in hallway.surfaces if s.side == side]
     out: list[dict] = []
     if not surfaces:
@@ -430,9 +441,9 @@ def _plan_hand(rng, i, hallway, body, times, root, ground, window, h0, lands, li
             ys = [0.5 * (s.y0 + s.y1)]
         # Crouch heights count from the ground by the surface (its highest level).
         z_g = float(hallway.ground_max_near(0.5 * (s.x0 + s.x1), 0.5 * (s.x1 - s.x0)))
-        h = float(np.clip(s.z - z_g + rng.uniform(-0.1, -0.04), h0 - CROUCH_MAX, h0 - 0.04))
-        deeper = np.arange(h - 0.03, h0 - CROUCH_MAX - 1e-9, -0.03).tolist()
-        style[s] = [(y, hh) for hh in [h, *deeper, h0 - CROUCH_MAX] for y in ys]
+        h = float(np.clip(s.z - z_g + rng.uniform(-0.1, -0.04), h0 - crouch_max, h0 - 0.04))
+        deeper = np.arange(h - 0.03, h0 - crouch_max - 1e-9, -0.03).tolist()
+        style[s] = [(y, hh) for hh in [h, *deeper, h0 - crouch_max] for y in ys]
     bias = float(rng.uniform(-0.03, 0.03))  # how far ahead within the reachable span
     lifts = np.asarray(lifts)
     for k_on in lands:

@@ -104,14 +104,17 @@ class Hallway:
         return np.array(rows, dtype=np.float64).reshape(-1, 5)
 
 
-def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hallway:
+def random_hallway(
+    rng: np.random.Generator, length: float | None = None, scale: float = 1.0
+) -> Hallway:
     """A hallway 3-6 m long lined with tables or rails on one or both sides.
 
     As in the paper's demonstrations, every walk has support: both sides with probability
     0.5, one side (left or right alike) with 0.5. A side's support begins right after the
     start stance (0-0.4 m along the path) and runs to 0.3-0.6 m before the end, as one run
     or (probability 0.25) two runs with a short gap, so walking without a hand on a surface
-    happens only at the very start and end.
+    happens only at the very start and end. ``scale`` (the demonstrator's size against
+    ARMAR-4's) scales the surfaces' heights and their near edges' distances from the path.
     """
     length = float(rng.uniform(3.0, 6.0)) if length is None else float(length)
     u = float(rng.uniform())
@@ -127,12 +130,12 @@ def random_hallway(rng: np.random.Generator, length: float | None = None) -> Hal
             bounds = [(x0, cut), (cut + gap, x_end)]
         for a, b in bounds:
             kind = "rail" if rng.uniform() < 0.3 else "table"
-            edge = float(rng.uniform(0.3, 0.5))
+            edge = float(rng.uniform(0.3, 0.5)) * scale
             if kind == "table":
-                z = float(rng.uniform(0.65, 0.95))
+                z = float(rng.uniform(0.65, 0.95)) * scale
                 depth = float(rng.uniform(0.5, 0.9))
             else:
-                z = float(rng.uniform(0.8, 0.95))
+                z = float(rng.uniform(0.8, 0.95)) * scale
                 depth = RAIL_WIDTH
             y_near, y_far = side * edge, side * (edge + depth)
             surfaces.append(Surface(kind, a, b, min(y_near, y_far), max(y_near, y_far), z))
@@ -156,6 +159,7 @@ def random_stair_hallway(
     length: float | None = None,
     support: bool = True,
     same_ground: Hallway | None = None,
+    scale: float = 1.0,
 ) -> Hallway:
     """A hallway 3.5-6 m long whose ground steps up or down: one step or a flight of stairs.
 
@@ -166,30 +170,34 @@ def random_stair_hallway(
     side else) as pieces 0.6-1.4 m long (0.4-0.7 m over a change of level): a table beside
     level ground or a ledge (a wall top, 5 cm wide, stepping with the stairs), tops 0.7-0.9 m
     above the highest ground beside them; nothing without ``support``. ``same_ground``
-    (a hallway) keeps its length and ground and draws only the support beside it.
+    (a hallway) keeps its length and ground and draws only the support beside it. ``scale``
+    (the demonstrator's size against ARMAR-4's) scales rises, runs, the support's heights
+    and its distance from the path.
     """
     if same_ground is not None:
         base = Hallway(same_ground.length, (), same_ground.ground)
-        return _stair_support(rng, base, support)
+        return _stair_support(rng, base, support, scale)
     length = float(rng.uniform(3.5, 6.0)) if length is None else float(length)
-    rise = float(rng.uniform(*RISE_RANGE))
-    run = float(rng.uniform(*RUN_RANGE))
+    rise = float(rng.uniform(*RISE_RANGE)) * scale
+    run = float(rng.uniform(*RUN_RANGE)) * scale
     n = 1 if rng.uniform() < 0.4 else int(rng.integers(FLIGHT_STEPS[0], FLIGHT_STEPS[1] + 1))
     sign = 1.0 if rng.uniform() < 0.5 else -1.0
     x_first = float(rng.uniform(1.0, 1.8))
     z0 = 0.0 if sign > 0 else n * rise
     levels = [(-np.inf, z0)] + [(x_first + i * run, z0 + sign * (i + 1) * rise) for i in range(n)]
     steps = tuple((float(x), float(z)) for x, z in levels)
-    return _stair_support(rng, Hallway(length, (), steps), support)
+    return _stair_support(rng, Hallway(length, (), steps), support, scale)
 
 
-def _stair_support(rng: np.random.Generator, hallway: Hallway, support: bool) -> Hallway:
+def _stair_support(
+    rng: np.random.Generator, hallway: Hallway, support: bool, scale: float = 1.0
+) -> Hallway:
     length = hallway.length
     surfaces: list[Surface] = []
     u = float(rng.uniform())
     sides = () if not support else (1, -1) if u < 0.5 else (int(rng.choice([1, -1])),)
     for side in sides:
-        edge = float(rng.uniform(0.3, 0.45))
+        edge = float(rng.uniform(0.3, 0.45)) * scale
         x, x_end = float(rng.uniform(0.0, 0.3)), length - float(rng.uniform(0.3, 0.6))
         while x_end - x > 0.3:
             # One piece: a table beside level ground, else a ledge piece (a wall top that
@@ -206,7 +214,7 @@ def _stair_support(rng: np.random.Generator, hallway: Hallway, support: bool) ->
             kind = "table" if level and rng.uniform() < 0.6 else "ledge"
             depth = float(rng.uniform(0.5, 0.9)) if kind == "table" else RAIL_WIDTH
             y = (side * edge, side * (edge + depth))
-            z = z_hi + float(rng.uniform(0.7, 0.9))
+            z = z_hi + float(rng.uniform(0.7, 0.9)) * scale
             surfaces.append(Surface(kind, x, b, min(y), max(y), z))
             x = b + float(rng.uniform(0.0, 0.2))
     return Hallway(length, tuple(surfaces), hallway.ground)

@@ -206,4 +206,5 @@ def body_model(robot) -> BodyModel:
         neutral_root_height=float(robot.neutral_root_height),
         reachable=HandReach(robot),
         foot_reach=FootReach(robot),
+        scale=float(robot.profile.demo_scale),
     )

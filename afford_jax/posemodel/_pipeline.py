@@ -223,8 +223,11 @@ def load_default_model(robot: str = "armar4"):
     """The shipped n-gram model (n = 5, interpolated Witten-Bell) of a robot's vocabulary."""
     path = arpa_path(robot)
     if not path.exists():
-        have = sorted(p.name for p in DATA_DIR.glob("*.arpa"))
-        raise ValueError(f"no default n-gram model for robot {robot!r}; available: {have}")
+        have = sorted(p.name.removesuffix("_5gram.arpa") for p in DATA_DIR.glob("*_5gram.arpa"))
+        raise ValueError(
+            f"no default n-gram model for robot {robot!r} (shipped: {have}); build it with "
+            f"`afford-jax poses --robot {robot}`"
+        )
     from afford_jax.ngram import read_arpa
 
     return read_arpa(path)

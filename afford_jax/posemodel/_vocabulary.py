@@ -137,7 +137,10 @@ def load_vocabulary(robot: str = "armar4", robot_model=None) -> PoseVocabulary:
     path = vocabulary_path(robot)
     if not path.with_suffix(".npz").exists():
         have = sorted(p.stem.removesuffix("_vocabulary") for p in DATA_DIR.glob("*_vocabulary.npz"))
-        raise ValueError(f"no pose vocabulary for robot {robot!r}; available: {have}")
+        raise ValueError(
+            f"no pose model for robot {robot!r} (shipped: {have}); build it with "
+            f"`afford-jax poses --robot {robot}`"
+        )
     vocab = PoseVocabulary.load(path)
     if robot_model is None:
         from afford_jax.robot import Robot

@@ -42,6 +42,13 @@ class RobotProfile:
     end_effectors: dict[str, EndEffectorSpec]
     neutral: dict[str, float]
     source: Path
+    demo_scale: float = 1.0
+    """The synthetic demonstrator's size against ARMAR-4's, by which the pose model's walks
+    are retargeted (``afford_jax.posemodel``): the ratio of the neutral root heights."""
+    affordance: dict = dataclasses.field(default_factory=dict)
+    """Overrides of the support affordance's effector parameters (``affordance/params.yaml``
+    ``effectors``): ``{"hand": {"half_size": [x, y], "height_band": [4 numbers]}, "foot":
+    {...}}``; empty: the shipped ones (ARMAR-4's palm and sole)."""
 
 
 def available_profiles() -> list[str]:
@@ -144,6 +151,11 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
         isinstance(v, (int, float)) for v in neutral.values()
     ):
         raise ValueError(f"profile {path}: 'neutral' must map joint names to angles")
+    demo_scale = data.get("demo_scale", 1.0)
+    if not isinstance(demo_scale, (int, float)) or not 0.3 <= float(demo_scale) <= 3.0:
+        raise ValueError(
+            f"profile {path}: demo_scale must be a number in [0.3, 3], got {demo_scale!r}"
+        )
     return RobotProfile(
         name=str(data["name"]),
         urdf_path=_resolve_urdf(data["urdf"], path),
@@ -153,4 +165,40 @@ def load_profile(name_or_path: str | Path) -> RobotProfile:
         end_effectors=ees,
         neutral={str(k): float(v) for k, v in neutral.items()},
         source=path,
+        demo_scale=float(demo_scale),
+        affordance=_affordance(data.get("affordance"), path),
     )
+
+
+_EFFECTOR_KEYS = {"half_size": 2, "height_band": 4}
+
+
+def _affordance(value: Any, where: Path) -> dict:
+    """The profile's ``affordance:`` (effector -> key -> numbers), checked."""
+    if value is None:
+        return {}
+    if not isinstance(value, dict) or not set(value) <= {"hand", "foot"}:
+        raise ValueError(
+            f"profile {where}: 'affordance' maps hand and/or foot to their parameters, got {value!r}"
+        )
+    out: dict = {}
+    for eff, spec in value.items():
+        if not isinstance(spec, dict) or not set(spec) <= set(_EFFECTOR_KEYS):
+            raise ValueError(
+                f"profile {where}: affordance.{eff} may set {sorted(_EFFECTOR_KEYS)}, got {spec!r}"
+            )
+        out[eff] = {}
+        for key, n in _EFFECTOR_KEYS.items():
+            if key not in spec:
+                continue
+            arr = np.asarray(spec[key], float) if isinstance(spec[key], list) else np.zeros(0)
+            ok = bool(arr.shape == (n,) and np.all(np.isfinite(arr)) and np.all(arr >= 0))
+            if ok and key == "height_band":
+                ok = bool(np.all(np.diff(arr) >= 0))
+            if not ok:
+                raise ValueError(
+                    f"profile {where}: affordance.{eff}.{key} must be {n} non-negative numbers"
+                    f"{' in increasing order' if key == 'height_band' else ''}, got {spec[key]!r}"
+                )
+            out[eff][key] = [float(v) for v in arr]
+    return out

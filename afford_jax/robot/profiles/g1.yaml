@@ -36,6 +36,19 @@ end_effectors:
     offset: [0.0383, 0.0, -0.0354]
     chain: [right_hip_pitch_joint, right_hip_roll_joint, right_hip_yaw_joint, right_knee_joint,
             right_ankle_pitch_joint, right_ankle_roll_joint]
+# The pose model's synthetic walks are ARMAR-4's retargeted to this size: strides, crouches,
+# lifts, soles, stair rises and the tables' heights and distances scaled by the ratio of the
+# neutral root heights (0.780 m / 1.004 m; afford_jax.posemodel).
+demo_scale: 0.777
+# Support affordances of this robot's palm and sole (afford_jax/affordance/params.yaml's
+# `effectors`): the rubber hand's palm is about 0.06 x 0.08 m, the sole 0.21 x 0.075 m; the
+# hand's working height band is ARMAR-4's (0.3, 0.5, 1.3, 1.6 m) scaled by demo_scale.
+affordance:
+  hand:
+    half_size: [0.03, 0.04]
+    height_band: [0.23, 0.39, 1.01, 1.24]
+  foot:
+    half_size: [0.104, 0.037]
 # Neutral standing pose (joint -> rad, others 0). Knees bent 0.4 rad (a straight knee is an
 # IK singularity) with hip and ankle pitch -0.2 rad each, so the soles stay level (the hip
 # roll's and the knee's fixed -/+0.1749 rad tilts cancel); at 0 the elbows are bent a right
