@@ -14,7 +14,13 @@ from afford_jax.path import Path as GroundPath
 from afford_jax.path import check_waypoints
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import Plan, Task
-from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
+from afford_jax.planner._problem import (
+    Environment,
+    PoseModel,
+    load_pose_model,
+    perceive,
+    robot_affordance,
+)
 from afford_jax.planner._search import _nearest_support, plan_path
 from afford_jax.scene._scenario import Scenario
 from afford_jax.terrain import blockage
@@ -41,22 +47,23 @@ def scenario_environment(
     field_cell: float = 0.03,
     max_rise: float = 0.2,
     max_incline_deg: float = 12.0,
+    robot: str = "armar4",
 ) -> Environment:
     """Capture a scenario (name, YAML path or :class:`~afford_jax.scene.Scenario`) with the
-    simulated sensor (``seed``) and perceive it.
+    simulated sensor (``seed``) and perceive it for ``robot``'s palm and sole.
 
     Cached per process by the scenario's content: an edited YAML file is captured again.
     """
     return _environment(
         _scenario(scenario), int(seed), float(lam), float(cell_size), float(field_cell),
-        float(max_rise), float(max_incline_deg),
+        float(max_rise), float(max_incline_deg), str(robot),
     )  # fmt: skip
 
 
 @functools.lru_cache(maxsize=16)
 def _environment(
     sc: Scenario, seed: int, lam: float, cell_size: float, field_cell: float, max_rise: float,
-    max_incline_deg: float,
+    max_incline_deg: float, robot: str = "armar4",
 ) -> Environment:  # fmt: skip
     from afford_jax.scene import capture
 
@@ -70,6 +77,7 @@ def _environment(
         field_cell=field_cell,
         max_rise=max_rise,
         max_incline_deg=max_incline_deg,
+        affordance=robot_affordance(robot),
     )
 
 
@@ -114,7 +122,7 @@ def plan_in(
     corners rounded by ``params.corner_radius``) for ``distance`` (default: the whole path).
     Bad starts and waypoints off the walkable ground give ``found=False`` with the reason."""
     params = params or PlannerParams()
-    model = model or pose_model()
+    model = model or pose_model(params.robot)
     given_path = None
     if waypoints is not None:
         given = check_waypoints(waypoints)
@@ -266,7 +274,7 @@ def plan_scenario(
     sc = _scenario(scenario)
     env = scenario_environment(
         sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
-        params.max_incline_deg,
+        params.max_incline_deg, params.robot,
     )  # fmt: skip
     from afford_jax.planner._source import scenario_source
 
@@ -320,7 +328,7 @@ def plan_scenario_path(
     sc = _scenario(scenario)
     env = scenario_environment(
         sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
-        params.max_incline_deg,
+        params.max_incline_deg, params.robot,
     )  # fmt: skip
     from afford_jax.planner._source import scenario_source
 
@@ -389,6 +397,7 @@ def plan_cloud(
         max_incline_deg=params.max_incline_deg,
         up=up,
         pivot_xy=start_xy,
+        affordance=robot_affordance(params.robot),
     )
     if goal is not None:
         plan = plan_to_goal(env, start_xy, goal, params)
@@ -413,7 +422,7 @@ def plan_to_goal(
     from afford_jax.path import route_to_goal
 
     params = params or PlannerParams()
-    model = model or pose_model()
+    model = model or pose_model(params.robot)
     start_xy = np.asarray(start_xy, float).reshape(-1)
     goal_xy = np.asarray(goal, float).reshape(-1)
     for what, v in (("start", start_xy), ("goal", goal_xy)):

@@ -21,7 +21,8 @@ class PlannerParams:
     Host-side only: ``prune_thresh``, ``prune_period``, ``threads``, ``stall_iterations``, caps,
     ``corner_radius`` (the path's geometry).
     Static (shape the kernel): ``frontier``, ``lookahead``, ``max_candidates``, ``ik_iters``.
-    Perception: ``lam``, ``field_cell``, ``max_rise``, ``max_incline_deg``.
+    Perception: ``lam``, ``field_cell``, ``max_rise``, ``max_incline_deg``, ``robot`` (its
+    effectors' footprints and working heights; it also picks the pose model).
     """
 
     prune_thresh: float = 0.3
@@ -79,6 +80,9 @@ class PlannerParams:
     """Cap on the number of active paths."""
     max_time_s: float = 120.0
     """Wall-time cap of one search, seconds."""
+    robot: str = "armar4"
+    """The robot that plans: a shipped profile name (armar4, talos, g1) or a profile YAML; its
+    pose model (``afford-jax poses --robot NAME``) and its palm and sole (perception)."""
 
     def __post_init__(self) -> None:
         checks = {
@@ -106,6 +110,7 @@ class PlannerParams:
             "max_iterations": self.max_iterations >= 1,
             "max_heap": self.max_heap >= 1,
             "max_time_s": self.max_time_s > 0,
+            "robot": isinstance(self.robot, str) and bool(self.robot),
         }
         bad = [name for name, ok in checks.items() if not ok]
         if bad:

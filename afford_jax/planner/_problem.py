@@ -9,7 +9,13 @@ from pathlib import Path
 
 import numpy as np
 
-from afford_jax.affordance import GridIndex, SupportCloud, build_index, support_affordances
+from afford_jax.affordance import (
+    AffordanceParams,
+    GridIndex,
+    SupportCloud,
+    build_index,
+    support_affordances,
+)
 from afford_jax.collision import DistanceField, build_distance_field, isolated_points
 from afford_jax.ngram import NgramModel, NgramTables, read_arpa
 from afford_jax.posemodel import (
@@ -98,6 +104,7 @@ def perceive(
     max_incline_deg: float = 12.0,
     up=None,
     pivot_xy=None,
+    affordance: AffordanceParams | None = None,
 ) -> Environment:
     """Primitives, support affordances for hands and feet, their grid indices, the walkable
     terrain (steps up to ``max_rise``, slopes up to ``max_incline_deg``) and the scene's
@@ -109,6 +116,8 @@ def perceive(
     +z) is rotated level about the point of its floor under ``pivot_xy`` (the path start; by
     default the floor's centre), its primitives are extracted again from the levelled cloud,
     and the rotation is kept in ``Environment.levelling``. ``up=False`` takes +z as it is.
+    ``affordance``: the support affordance's parameters (default: the shipped ones, ARMAR-4's
+    palm and sole; a robot's are :func:`robot_affordance`).
     """
     points = np.asarray(points, dtype=np.float64)
     t0 = time.perf_counter()
@@ -133,8 +142,8 @@ def perceive(
     # counts from the landing.
     ground = ground_below(terrain, prims, floor_z)
     terrain_s = time.perf_counter() - t0
-    hand = support_affordances(prims, effector="hand", lam=lam, ground_z=ground)
-    foot = support_affordances(prims, effector="foot", lam=lam, ground_z=ground)
+    hand = support_affordances(prims, "hand", lam=lam, params=affordance, ground_z=ground)
+    foot = support_affordances(prims, "foot", lam=lam, params=affordance, ground_z=ground)
     t0 = time.perf_counter()
     # Bucketed shapes: scenes of similar size share the compiled expansion kernel.
     hand_index = build_index(hand.points, hand.expectation, cell_size=cell_size, bucket=True)
@@ -193,6 +202,16 @@ def perceive(
         terrain=terrain,
         levelling=level,
     )
+
+
+@functools.lru_cache(maxsize=8)
+def robot_affordance(robot: str = "armar4") -> AffordanceParams | None:
+    """The support affordance's parameters for ``robot``'s palm and sole (its profile's
+    ``affordance``), or None where they are the shipped ones (ARMAR-4's)."""
+    from afford_jax.robot import load_profile
+
+    over = load_profile(robot).affordance
+    return AffordanceParams.load().with_effectors(over) if over else None
 
 
 LEVEL_DEADBAND_DEG = 0.2
@@ -389,7 +408,7 @@ def load_pose_model(
     robot = robot if isinstance(robot, Robot) else Robot.load(robot)
     vocab = load_vocabulary(robot.name)
     if model is None:
-        ngram = load_default_model()
+        ngram = load_default_model(robot.name)
     elif isinstance(model, NgramModel):
         ngram = model
     else:
