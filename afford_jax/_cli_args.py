@@ -15,6 +15,10 @@ from collections.abc import Callable
 
 # Checked against afford_jax.planner.DEFAULT_SCENARIO and afford_jax.ngram.VARIANTS by the tests.
 DEFAULT_SCENARIO = "scenario_1a"
+_ROBOT_HELP = (
+    "the robot that plans: a profile (armar4, g1, talos) or profile YAML with a pose model "
+    "(afford-jax poses --robot NAME builds one; default armar4)"
+)
 NGRAM_VARIANTS = ("interpolated", "backoff")
 
 
@@ -77,6 +81,7 @@ def plan(p: argparse.ArgumentParser) -> None:
         "--max-turn", type=float, help="largest turn from one pose to the next, degrees (30)"
     )
     p.add_argument("--lambda", dest="lam", type=float)
+    p.add_argument("--robot", help=_ROBOT_HELP)
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--max-time", type=float, help="wall-time cap in seconds")
 
@@ -119,6 +124,7 @@ def sweep(p: argparse.ArgumentParser) -> None:
         help="where cells run: here, or as Ray tasks (pip install afford-jax[ray])",
     )
     p.add_argument("--address", help="Ray cluster address (default: start a local Ray)")
+    p.add_argument("--robot", default="armar4", help=_ROBOT_HELP)
     p.add_argument(
         "--workers",
         type=int,
@@ -137,7 +143,8 @@ def table1(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--scenarios",
         help="comma-separated scenario names, or the groups paper (the default: the paper's five),"
-        " uneven (step, stairs, ramp, tilted capture), paths (the L corridor) and all",
+        " uneven (step, stairs, ramp, tilted capture), paths (the L corridor), robots (sized for"
+        " other robots: scenario_g1; the default with --robot g1) and all",
     )
     p.add_argument(
         "--distances",
@@ -145,6 +152,7 @@ def table1(p: argparse.ArgumentParser) -> None:
         help="comma-separated distances in metres (default: each scenario's)",
     )
     p.add_argument("--frontier", type=int, default=1, help="paths per kernel call (1 = exact mode)")
+    p.add_argument("--robot", default="armar4", help=_ROBOT_HELP)
     p.add_argument("--out", help="folder for table1.md and table1.csv")
     p.add_argument("--seed", type=int, default=0)
 
@@ -158,6 +166,12 @@ def bench(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="small batches, for a smoke run")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
     p.add_argument("--markdown", metavar="FILE", help="write the report as Markdown tables")
+    p.add_argument(
+        "--robot",
+        default="armar4",
+        help="the robot of the kinematics, collision and planner suites (default armar4; "
+        "another robot plans its own scenarios, e.g. scenario_g1)",
+    )
 
 
 def poses(p: argparse.ArgumentParser) -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.metadata
+import inspect
 import json
 import os
 import platform
@@ -160,14 +161,22 @@ def versions() -> dict[str, str]:
     return out
 
 
-def run_suites(names: list[str] | None = None, quick: bool = False) -> dict[str, Any]:
+def run_suites(
+    names: list[str] | None = None, quick: bool = False, robot: str = "armar4"
+) -> dict[str, Any]:
+    """Run the suites; ``robot`` goes to the suites whose ``run`` takes one (kinematics,
+    collision, planner), and their records name it when it is not ARMAR-4."""
     names = list(SUITES) if not names else names
     unknown = [n for n in names if n not in SUITES]
     if unknown:
         raise ValueError(f"unknown benchmark suite(s) {unknown}; available: {sorted(SUITES)}")
     results: list[dict] = []
     for name in names:
-        results.extend(importlib.import_module(SUITES[name]).run(quick=quick))
+        run = importlib.import_module(SUITES[name]).run
+        if robot != "armar4" and "robot" in inspect.signature(run).parameters:
+            results.extend({**r, "robot": robot} for r in run(quick=quick, robot=robot))
+        else:
+            results.extend(run(quick=quick))
     return {"machine": machine_info(), "versions": versions(), "results": results}
 
 
@@ -221,7 +230,11 @@ def main(args: argparse.Namespace) -> int:
     for flag in ("json", "markdown"):  # checked before the benchmarks run (minutes)
         if getattr(args, flag):
             check_output_file(getattr(args, flag), f"--{flag}")
-    report = run_suites(names, quick=args.quick)
+    if args.robot != "armar4":
+        from afford_jax.planner import check_robot
+
+        check_robot(args.robot)  # before the benchmarks run (minutes)
+    report = run_suites(names, quick=args.quick, robot=args.robot)
     print(format_table(report["results"]))
     if args.json:
         with open(args.json, "w") as f:

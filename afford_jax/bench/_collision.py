@@ -18,7 +18,7 @@ import numpy as np
 from afford_jax.bench import time_jitted
 from afford_jax.collision import body_clearance, pair_blocks, reference_clearance, tree_distances
 from afford_jax.planner import PlannerParams, pose_model, pose_spheres, scenario_environment
-from afford_jax.scene import SCENARIO_NAMES, load_scenario
+from afford_jax.scene import ROBOT_SCENARIOS, SCENARIO_NAMES, load_scenario
 
 BATCH = 16384
 _REFERENCE_POSES = 256
@@ -49,12 +49,12 @@ def _poses(model, sc, n: int, seed: int = 0):
     return q, root.astype(np.float32), np.asarray(vocab.support[ids], bool), points
 
 
-def _clearance_records(quick: bool) -> list[dict]:
-    params = PlannerParams()
-    model = pose_model()
-    name = "scenario_2"
+def _clearance_records(quick: bool, robot: str = "armar4") -> list[dict]:
+    params = PlannerParams(robot=robot)
+    model = pose_model(robot)
+    name = ROBOT_SCENARIOS.get(robot, ("scenario_2",))[0]
     sc = load_scenario(name)
-    env = scenario_environment(name, 0, params.lam)
+    env = scenario_environment(name, 0, params.lam, robot=robot)
     spheres = pose_spheres(model)
     batch = 1024 if quick else BATCH
     q, root, contact, points = _poses(model, sc, batch)
@@ -135,5 +135,7 @@ def _field_records(quick: bool) -> list[dict]:
     return out
 
 
-def run(quick: bool) -> list[dict]:
+def run(quick: bool, robot: str = "armar4") -> list[dict]:
+    if robot != "armar4":  # the distance field does not depend on the robot
+        return _clearance_records(quick, robot)
     return _clearance_records(quick) + _field_records(quick)

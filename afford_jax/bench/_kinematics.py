@@ -97,7 +97,7 @@ def _against_pk(ours: dict, pk_fn, probe_repeats: int, probe_min_time: float = 0
     return timed, probe_out, threads
 
 
-def _load():
+def _load(name: str = "armar4"):
     import jax.numpy as jnp  # noqa: F401  (jax set up before torch threads)
     import pytorch_kinematics as pk
     import torch
@@ -105,7 +105,7 @@ def _load():
     import afford_jax  # noqa: F401  (compilation cache)
     from afford_jax.robot import Robot
 
-    robot = Robot.load("armar4")
+    robot = Robot.load(name)
     urdf = open(robot.urdf_path, "rb").read()
     chain32 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float32)
     chain64 = pk.build_chain_from_urdf(urdf).to(dtype=torch.float64)
@@ -318,12 +318,12 @@ def _ik_records(robot, urdf, chain64, base_pose_root, batches) -> list[dict]:
     return out
 
 
-def run(quick: bool) -> list[dict]:
+def run(quick: bool, robot: str = "armar4") -> list[dict]:
     import torch
 
     torch.set_num_threads(os.cpu_count() or 1)
     t0 = time.perf_counter()
-    robot, urdf, chain32, chain64 = _load()
+    robot, urdf, chain32, chain64 = _load(robot)
     base_pose_root = _urdf_root(robot, chain64)
     batches = (1, 64) if quick else (1, 64, 1024, 16384)
     records = _fk_records(robot, chain32, base_pose_root, batches)

@@ -36,7 +36,13 @@ from afford_jax.planner import (
     pose_model,
     scenario_environment,
 )
-from afford_jax.scene import PATH_SCENARIOS, SCENARIO_NAMES, UNEVEN_SCENARIOS, load_scenario
+from afford_jax.scene import (
+    PATH_SCENARIOS,
+    ROBOT_SCENARIOS,
+    SCENARIO_NAMES,
+    UNEVEN_SCENARIOS,
+    load_scenario,
+)
 
 FRONTIER = 8  # the fastest beam on the Table I configurations (measured against 4, 16 and 32)
 # Uneven ground (afford_jax.terrain): frontier plans at 4 m, and the perception of each scene.
@@ -45,8 +51,9 @@ TERRAIN_DISTANCE = 4.0
 WIDE_FRONTIER = 64  # more validations per second, but more of them per plan
 
 
-def _configs(quick: bool):
-    for name in SCENARIO_NAMES[:1] if quick else SCENARIO_NAMES:
+def _configs(quick: bool, robot: str = "armar4"):
+    names = ROBOT_SCENARIOS.get(robot, SCENARIO_NAMES)
+    for name in names[:1] if quick else names:
         sc = load_scenario(name)
         for d in sc.distances[:1] if quick else sc.distances:
             yield name, float(d)
@@ -174,14 +181,16 @@ def _terrain_records(name: str, params: PlannerParams) -> list[dict]:
     return [frontier, perception]
 
 
-def run(quick: bool) -> list[dict]:
+def run(quick: bool, robot: str = "armar4") -> list[dict]:
+    """ARMAR-4 in the paper's scenarios, the uneven ones and a sweep; another robot in its own
+    scenarios (``ROBOT_SCENARIOS``), exact and frontier mode only."""
     out: list[dict] = []
-    exact, beam = PlannerParams(), PlannerParams(frontier=FRONTIER)
-    wide = PlannerParams(frontier=WIDE_FRONTIER)
-    model = pose_model()
-    for name, d in _configs(quick):
+    exact = PlannerParams(robot=robot)
+    beam, wide = exact.replace(frontier=FRONTIER), exact.replace(frontier=WIDE_FRONTIER)
+    model = pose_model(robot)
+    for name, d in _configs(quick, robot):
         sc = load_scenario(name)
-        env = scenario_environment(name, 0, exact.lam)
+        env = scenario_environment(name, 0, exact.lam, robot=robot)
         heading = math.radians(sc.heading_deg)
         plan_in(env, sc.start, heading, d, exact)  # compiles (executables are cached per process)
         fast = plan_in(env, sc.start, heading, d, exact)
@@ -234,6 +243,8 @@ def run(quick: bool) -> list[dict]:
                     **extra,
                 )
             )
+    if robot != "armar4":
+        return out
     for name in TERRAIN_SCENARIOS[:1] if quick else TERRAIN_SCENARIOS:
         out.extend(_terrain_records(name, beam))
     if not quick:

@@ -13,7 +13,13 @@ from afford_jax.planner._api import (
 )
 from afford_jax.planner._params import PlannerParams
 from afford_jax.planner._plan import SCHEMA, Plan, PlanJSON, PlanPose, Task, load_plan
-from afford_jax.planner._problem import Environment, PoseModel, load_pose_model, perceive
+from afford_jax.planner._problem import (
+    Environment,
+    PoseModel,
+    check_robot,
+    load_pose_model,
+    perceive,
+)
 from afford_jax.planner._reference import ReferencePlanner
 from afford_jax.planner._search import compile_count, plan_path, pose_spheres
 
@@ -28,6 +34,7 @@ __all__ = [
     "PoseModel",
     "ReferencePlanner",
     "Task",
+    "check_robot",
     "compile_count",
     "load_plan",
     "load_pose_model",

@@ -16,6 +16,7 @@ from afford_jax.planner._api import (
     plan_scenario_path,
 )
 from afford_jax.planner._params import PlannerParams
+from afford_jax.planner._problem import check_robot
 
 EXIT_OK, EXIT_NOT_FOUND = 0, 1  # the command line's policy: afford_jax.cli
 
@@ -86,8 +87,10 @@ def main(args: argparse.Namespace) -> int:
         "max_turn_deg": args.max_turn,
         "max_iterations": args.max_iterations,
         "max_time_s": args.max_time,
+        "robot": args.robot,
     }  # a flag left out (None) keeps PlannerParams' default
     params = PlannerParams(**{k: v for k, v in given.items() if v is not None})
+    check_robot(params.robot)  # a bad name or a missing pose model, before any perception
     waypoints = None if args.waypoints is None else check_waypoints(args.waypoints)
     if args.cloud:
         plan = plan_cloud(

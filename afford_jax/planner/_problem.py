@@ -204,6 +204,32 @@ def perceive(
     )
 
 
+def check_robot(robot: str) -> None:
+    """Raise ``ValueError`` unless ``robot`` names a profile with a shipped pose model: the
+    message lists the profiles, or names the command that builds the missing model."""
+    from afford_jax.posemodel._vocabulary import DATA_DIR
+    from afford_jax.robot import load_profile
+
+    name = load_profile(robot).name
+    missing = [
+        f.name
+        for f in (
+            DATA_DIR / f"{name}_vocabulary.npz",
+            DATA_DIR / f"{name}_translation.npz",
+            DATA_DIR / f"{name}_5gram.arpa",
+        )
+        if not f.exists()
+    ]
+    if missing:
+        have = sorted(
+            p.name.removesuffix("_vocabulary.npz") for p in DATA_DIR.glob("*_vocabulary.npz")
+        )
+        raise ValueError(
+            f"robot {name!r} has no pose model (missing {', '.join(missing)} in {DATA_DIR}; "
+            f"shipped for {have}); build it with `afford-jax poses --robot {robot}`"
+        )
+
+
 @functools.lru_cache(maxsize=8)
 def robot_affordance(robot: str = "armar4") -> AffordanceParams | None:
     """The support affordance's parameters for ``robot``'s palm and sole (its profile's

@@ -7,15 +7,20 @@ import math
 from pathlib import Path
 
 from afford_jax._errors import BadInput
-from afford_jax.planner import PlannerParams
+from afford_jax.planner import PlannerParams, check_robot
 from afford_jax.report._table1 import table1, to_markdown, write_table1
-from afford_jax.scene import PATH_SCENARIOS, SCENARIO_NAMES, UNEVEN_SCENARIOS
+from afford_jax.scene import PATH_SCENARIOS, ROBOT_SCENARIOS, SCENARIO_NAMES, UNEVEN_SCENARIOS
 
 
 def main(args: argparse.Namespace) -> int:
     groups = {"paper": SCENARIO_NAMES, "uneven": UNEVEN_SCENARIOS, "paths": PATH_SCENARIOS}
     groups["all"] = SCENARIO_NAMES + UNEVEN_SCENARIOS + PATH_SCENARIOS
-    names = ",".join(SCENARIO_NAMES) if args.scenarios is None else args.scenarios
+    sized = tuple(s for names in ROBOT_SCENARIOS.values() for s in names)
+    groups["robots"] = sized  # the scenarios sized for other robots than ARMAR-4
+    groups["all"] += sized
+    # The default: the paper's five for ARMAR-4, the robot's own scenarios for another robot.
+    default = ROBOT_SCENARIOS.get(args.robot, SCENARIO_NAMES)
+    names = ",".join(default) if args.scenarios is None else args.scenarios
     names = ",".join(",".join(groups.get(n.strip(), (n.strip(),))) for n in names.split(","))
     scenarios = list(dict.fromkeys(s.strip() for s in names.split(",") if s.strip()))
     if not scenarios:
@@ -35,9 +40,9 @@ def main(args: argparse.Namespace) -> int:
         raise BadInput(
             f"--out {args.out!r} is a file; table1 writes a folder (table1.md, table1.csv)"
         )
-    rows = table1(
-        scenarios, unique, PlannerParams(frontier=args.frontier), seed=args.seed, progress=True
-    )
+    params = PlannerParams(frontier=args.frontier, robot=args.robot)
+    check_robot(params.robot)  # before any scene is perceived
+    rows = table1(scenarios, unique, params, seed=args.seed, progress=True)
     print(to_markdown(rows))
     if args.out:
         md, cs = write_table1(rows, args.out)

@@ -53,6 +53,10 @@ def main(args: argparse.Namespace) -> int:
             import ray  # noqa: F401
         except ImportError:
             raise BadInput("--backend ray needs Ray: pip install 'afford-jax[ray]'") from None
+    from afford_jax.planner import PlannerParams, check_robot
+
+    base = PlannerParams(robot=args.robot)
+    check_robot(base.robot)  # before any scene is perceived
     report: dict = {}
     rows = sweep(
         grid,
@@ -66,6 +70,7 @@ def main(args: argparse.Namespace) -> int:
         workers=args.workers,
         wait=args.wait,
         report=report,
+        base=base,
     )
     found = sum(str(r["found"]) == "True" for r in rows)
     print(

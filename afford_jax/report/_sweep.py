@@ -79,7 +79,9 @@ def plan_cell(name: str, distance: float, values: dict, seed: int, base: dict) -
     """Plan one cell; a plain function of picklable arguments, so a Ray worker can run it too."""
     params = PlannerParams(**base).replace(**values)
     sc = load_scenario(name)
-    env = scenario_environment(name, seed, params.lam, params.index_cell_size, params.field_cell)
+    env = scenario_environment(
+        name, seed, params.lam, params.index_cell_size, params.field_cell, robot=params.robot
+    )
     plan = plan_scenario_in(env, sc, distance, params)
     s = plan.stats
     return {
@@ -518,9 +520,9 @@ def _threaded_results(todo: list, seed: int, base: dict, workers: int):
     scenes = set()
     for _, (name, _, _, values) in todo:
         params = PlannerParams(**base).replace(**values)
-        scenes.add((name, params.lam, params.index_cell_size, params.field_cell))
-    for name, lam, cell_size, field_cell in sorted(scenes):
-        scenario_environment(name, seed, lam, cell_size, field_cell)
+        scenes.add((name, params.lam, params.index_cell_size, params.field_cell, params.robot))
+    for name, lam, cell_size, field_cell, robot in sorted(scenes):
+        scenario_environment(name, seed, lam, cell_size, field_cell, robot=robot)
     pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="sweep")
     futures = {
         pool.submit(plan_cell, name, d, values, seed, base): i for i, (name, _, d, values) in todo

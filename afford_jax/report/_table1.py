@@ -101,7 +101,9 @@ def table1(
         bar = tqdm(total=len(configs), desc="table1", unit="plan")
     rows = []
     for name, sc, d in configs:
-        env = scenario_environment(name, seed, params.lam, field_cell=params.field_cell)
+        env = scenario_environment(
+            name, seed, params.lam, field_cell=params.field_cell, robot=params.robot
+        )
         plan_scenario_in(env, sc, d, params)  # compiles
         plan = plan_scenario_in(env, sc, d, params)
         s = plan.stats

@@ -37,6 +37,7 @@ from afford_jax.scene._mesh import build_scene_mesh, scene_parts
 from afford_jax.scene._primitive import Primitive
 from afford_jax.scene._scenario import (
     PATH_SCENARIOS,
+    ROBOT_SCENARIOS,
     SCENARIO_NAMES,
     UNEVEN_SCENARIOS,
     Box,
@@ -57,6 +58,7 @@ __all__ = [
     "CLOUD_SUFFIXES",
     "SCENARIO_NAMES",
     "PATH_SCENARIOS",
+    "ROBOT_SCENARIOS",
     "UNEVEN_SCENARIOS",
     "Box",
     "Stairs",

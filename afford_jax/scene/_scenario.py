@@ -33,6 +33,9 @@ UNEVEN_SCENARIOS = ("scenario_step", "scenario_stairs", "scenario_ramp", "scenar
 """Shipped scenarios beyond the paper's flat hallway: a step, stairs, a ramp, a tilted capture."""
 PATH_SCENARIOS = ("scenario_corner",)
 """Shipped scenarios whose path turns (``path``): an L-shaped corridor."""
+ROBOT_SCENARIOS: dict[str, tuple[str, ...]] = {"g1": ("scenario_g1",)}
+"""Shipped scenarios sized for a robot other than ARMAR-4 (the paper's are ARMAR-4's): robot
+profile -> scenario names (tables at its working height)."""
 
 MAX_SCENE_OBJECTS = 200
 """Most tables, ramps and boxes in one scenario, together (the shipped ones have 0-3)."""
