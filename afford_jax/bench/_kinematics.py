@@ -190,7 +190,15 @@ def _limb_problem(robot, chain64, base_pose_root, name: str, b: int, seed: int):
     target = links[:, li, :3, 3]
     # The limb's serial chain starts at the parent link of its first joint.
     parent = parse_urdf(robot.urdf_path).joints[robot.joint_names[idx[0]]].parent
-    serial = pk.SerialChain(chain64, robot.ee_link[name], parent)
+    try:
+        serial = pk.SerialChain(chain64, robot.ee_link[name], parent)
+    except RuntimeError:
+        # pytorch-kinematics mixes dtypes cutting a float64 chain whose end link hangs by a
+        # fixed joint (the G1's hands): cut the float32 chain, then cast the limb.
+        import torch
+
+        chain = pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read())
+        serial = pk.SerialChain(chain, robot.ee_link[name], parent).to(dtype=torch.float64)
     assert serial.get_joint_parameter_names() == [robot.joint_names[i] for i in idx]
     neutral_links = robot.fk(robot.neutral[None], base_pose_root[None])[0]
     w_t_base = neutral_links[robot.link_names.index(parent)]
