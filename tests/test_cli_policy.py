@@ -101,6 +101,11 @@ def test_internal_error_and_interrupt_have_their_own_codes(verb, monkeypatch, ca
         (["poses", "--stairs", "-1"], "--stairs"),
         (["train", "--out", "m.arpa"], "corpus"),
         (["robot", "--batch", "0"], "--batch"),
+        (["plan", "--robot", "nobody"], "unknown robot profile 'nobody'"),
+        (["table1", "--robot", "nobody"], "unknown robot profile 'nobody'"),
+        (["sweep", "--robot", "nobody", "--out", "o"], "unknown robot profile 'nobody'"),
+        (["bench", "--robot", "nobody", "--only", "planner"], "unknown robot profile 'nobody'"),
+        (["poses", "--robot", "nobody"], "unknown robot profile 'nobody'"),
         ([], ""),
     ],
 )  # fmt: skip

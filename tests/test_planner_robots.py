@@ -54,6 +54,9 @@ def test_robot_without_a_pose_model_names_the_command(tmp_path):
     with pytest.raises(ValueError, match=r"afford-jax poses --robot"):
         plan_scenario("scenario_g1", 2.0, PlannerParams(robot=str(path)))
     check_robot("g1")  # shipped: no error
+    from afford_jax.cli import main
+
+    assert main(["plan", "scenario_g1", "--robot", str(path)]) == 2  # before any perception
 
 
 @pytest.mark.slow
