@@ -226,7 +226,7 @@ def check_robot(robot: str) -> None:
         )
         raise ValueError(
             f"robot {name!r} has no pose model (missing {', '.join(missing)} in {DATA_DIR}; "
-            f"shipped for {have}); build it with `afford-jax poses --robot {robot}`"
+            f"available: {have}); build it with `afford-jax poses --robot {robot}`"
         )
 
 

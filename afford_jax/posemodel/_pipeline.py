@@ -225,7 +225,7 @@ def load_default_model(robot: str = "armar4"):
     if not path.exists():
         have = sorted(p.name.removesuffix("_5gram.arpa") for p in DATA_DIR.glob("*_5gram.arpa"))
         raise ValueError(
-            f"no default n-gram model for robot {robot!r} (shipped: {have}); build it with "
+            f"no default n-gram model for robot {robot!r} (available: {have}); build it with "
             f"`afford-jax poses --robot {robot}`"
         )
     from afford_jax.ngram import read_arpa

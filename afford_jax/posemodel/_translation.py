@@ -151,7 +151,7 @@ def load_translation_model(robot: str = "armar4") -> TranslationModel:
             p.stem.removesuffix("_translation") for p in DATA_DIR.glob("*_translation.npz")
         )
         raise ValueError(
-            f"no translation model for robot {robot!r} (shipped: {have}); build it with "
+            f"no translation model for robot {robot!r} (available: {have}); build it with "
             f"`afford-jax poses --robot {robot}`"
         )
     return TranslationModel.load(path)

@@ -138,7 +138,7 @@ def load_vocabulary(robot: str = "armar4", robot_model=None) -> PoseVocabulary:
     if not path.with_suffix(".npz").exists():
         have = sorted(p.stem.removesuffix("_vocabulary") for p in DATA_DIR.glob("*_vocabulary.npz"))
         raise ValueError(
-            f"no pose model for robot {robot!r} (shipped: {have}); build it with "
+            f"no pose model for robot {robot!r} (available: {have}); build it with "
             f"`afford-jax poses --robot {robot}`"
         )
     vocab = PoseVocabulary.load(path)
