@@ -1,6 +1,6 @@
-"""Every humanoid with a profile and a pose model plans: Unitree G1 beside ARMAR-4.
+"""Every humanoid with a profile and a pose model plans: Unitree G1 and Talos beside ARMAR-4.
 
-The G1 plans are checked against references the planner does not use: forward kinematics of
+Their plans are checked against references the planner does not use: forward kinematics of
 pytorch-kinematics on the robot's own URDF, the URDF's joint limits, and the scenario's true
 geometry (the table as a solid box, the hallway's walls and floor) for the robot's own
 collision spheres.
@@ -60,24 +60,35 @@ def test_robot_without_a_pose_model_names_the_command(tmp_path):
 
 
 @pytest.mark.slow
-def test_g1_pose_model_regenerates_byte_for_byte(tmp_path):
+@pytest.mark.parametrize("name, agreement", [("g1", 0.99), ("talos", 0.97)])
+def test_pose_model_regenerates_byte_for_byte(tmp_path, name, agreement):
     from afford_jax.posemodel import regenerate
     from afford_jax.posemodel._vocabulary import DATA_DIR
 
-    report = regenerate("g1", out_dir=tmp_path)
-    assert report["segmentation_agreement"] > 0.99 and report["max_ik_err_m"] < 2e-3
-    for f in sorted(DATA_DIR.glob("g1_*")):
+    report = regenerate(name, out_dir=tmp_path)
+    assert report["segmentation_agreement"] > agreement and report["max_ik_err_m"] < 2e-3
+    for f in sorted(DATA_DIR.glob(f"{name}_*")):
         assert (tmp_path / f.name).read_bytes() == f.read_bytes(), f.name
 
 
-def _g1_hallway(rng) -> tuple:
-    """scenario_g1 with one table on the left at a random height and place the G1 reaches."""
+# Table heights and near-edge distances from the path each robot's demonstrations lean on
+# (G1: ARMAR-4's 0.65-0.95 m and 0.3-0.5 m scaled by its demo_scale 0.777; Talos, ARMAR-4's
+# size: the paper's tables), kept inside those ranges.
+_REACH = {"g1": ((0.52, 0.64), (0.28, 0.34)), "talos": ((0.72, 0.80), (0.36, 0.42))}
+
+
+def _hallway(robot: str, rng) -> tuple:
+    """scenario_g1's hallway with one table on the left at a random height and place
+    ``robot`` reaches."""
     base = load_scenario("scenario_g1").model_dump()
-    height = float(rng.uniform(0.52, 0.64))
-    edge = float(rng.uniform(0.28, 0.34))  # its near edge from the path
+    heights, edges = _REACH[robot]
+    height = float(rng.uniform(*heights))
+    edge = float(rng.uniform(*edges))  # its near edge from the path
     x0 = float(rng.uniform(1.1, 1.5))
     table = dict(name="table", center=[x0 + 0.9, edge + 0.3], size=[1.8, 0.6], height=height)
-    return parse_scenario(dict(base, name="g1_random", tables=[table], distances=[3.0])), table
+    return parse_scenario(
+        dict(base, name=f"{robot}_random", tables=[table], distances=[3.0])
+    ), table
 
 
 def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
@@ -85,15 +96,15 @@ def _box_distance(p: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("seed", [3, 4])
-def test_g1_plans_a_hallway_with_a_table(seed):
-    sc, table = _g1_hallway(np.random.default_rng(seed))
-    params = PlannerParams(robot="g1")
+@pytest.mark.parametrize("name, seed", [("g1", 3), ("g1", 4), ("talos", 3)])
+def test_robot_plans_a_hallway_with_a_table(name, seed):
+    sc, table = _hallway(name, np.random.default_rng(seed))
+    params = PlannerParams(robot=name)
     plan = plan_scenario(sc, 3.0, params)
     assert plan.found, plan.reason
-    model = pose_model("g1")
+    model = pose_model(name)
     robot = model.robot
-    assert plan.to_json()["robot"]["name"] == "g1"
+    assert plan.to_json()["robot"]["name"] == name
     assert plan.hand_contacts > 0  # the left hand leans on the table
 
     # Contacts: feet on the floor, hands on the table top (within its footprint).
@@ -108,7 +119,7 @@ def test_g1_plans_a_hallway_with_a_table(seed):
                 assert abs(pos[2] - table["height"]) < 0.02, (pose.name, ee, pos)
                 assert np.all(pos[:2] >= lo_xy - 0.02) and np.all(pos[:2] <= hi_xy + 0.02)
 
-    # FK of pytorch-kinematics on the G1's URDF puts every contact where the plan says.
+    # FK of pytorch-kinematics on the robot's URDF puts every contact where the plan says.
     chain = pk.build_chain_from_urdf(open(robot.urdf_path, "rb").read()).to(dtype=torch.float64)
     order = [robot.joint_names.index(n) for n in chain.get_joint_parameter_names()]
     q = np.asarray([p.joints for p in plan.poses], np.float64)
@@ -131,7 +142,7 @@ def test_g1_plans_a_hallway_with_a_table(seed):
                 worst = max(worst, float(np.linalg.norm(pts[i] - pose.contacts[ee][0])))
     assert worst <= 1e-3, worst  # the IK tolerance (1 mm)
 
-    # Collision-free against the true geometry, for the G1's own collision spheres (centres by
+    # Collision-free against the true geometry, for the robot's own collision spheres (centres by
     # pytorch-kinematics): the walls and the table (a solid box down to the floor) for every
     # sphere but those of a hand on the table; the floor for every sphere above the legs.
     spheres = pose_spheres(model)

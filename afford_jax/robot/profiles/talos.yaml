@@ -10,16 +10,19 @@ root_link: base_link
 forward: [1, 0, 0]
 up: [0, 0, 1]
 end_effectors:
-  # Hands: the gripper mount (gripper_*_base_link origin, 9.25 cm below the
-  # wrist joint past the force-torque sensor), where the palm would press.
+  # Hands: the gripper's fingertips, 15 cm past the gripper mount (gripper_*_base_link,
+  # 9.25 cm below the wrist joint past the force-torque sensor) along its axis, between the
+  # three fingertips' ends (their links at z = -0.122 m, their collision meshes 3 cm
+  # beyond): the closed gripper leans on its fingertips, which would otherwise pass
+  # through the surface a mount-centred contact touches.
   LH:
     link: gripper_left_base_link
-    offset: [0.0, 0.0, 0.0]
+    offset: [0.0, 0.0, -0.15]
     chain: [arm_left_1_joint, arm_left_2_joint, arm_left_3_joint, arm_left_4_joint,
             arm_left_5_joint, arm_left_6_joint, arm_left_7_joint]
   RH:
     link: gripper_right_base_link
-    offset: [0.0, 0.0, 0.0]
+    offset: [0.0, 0.0, -0.15]
     chain: [arm_right_1_joint, arm_right_2_joint, arm_right_3_joint, arm_right_4_joint,
             arm_right_5_joint, arm_right_6_joint, arm_right_7_joint]
   # Feet: the sole frame (left_sole_link / right_sole_link, 10.7 cm below the ankle).
