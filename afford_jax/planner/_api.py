@@ -17,6 +17,7 @@ from afford_jax.planner._plan import Plan, Task
 from afford_jax.planner._problem import (
     Environment,
     PoseModel,
+    check_robot,
     load_pose_model,
     perceive,
     robot_affordance,
@@ -271,6 +272,7 @@ def plan_scenario(
     """Plan a scenario (shipped name, YAML path or :class:`~afford_jax.scene.Scenario`) at
     ``distance`` (default: its first distance; a scenario with a ``path``: the whole path)."""
     params = params or PlannerParams()
+    check_robot(params.robot)  # a bad robot or a missing pose model, before perception
     sc = _scenario(scenario)
     env = scenario_environment(
         sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
@@ -325,6 +327,7 @@ def plan_scenario_path(
     if (waypoints is None) == (goal is None):
         raise ValueError("give waypoints or a goal")
     params = params or PlannerParams()
+    check_robot(params.robot)  # a bad robot or a missing pose model, before perception
     sc = _scenario(scenario)
     env = scenario_environment(
         sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
@@ -379,6 +382,7 @@ def plan_cloud(
     from afford_jax.scene import load_cloud
 
     params = params or PlannerParams()
+    check_robot(params.robot)  # a bad robot or a missing pose model, before perception
     from afford_jax.planner._source import cloud_source
     from afford_jax.scene import check_cloud_limits
 
