@@ -573,3 +573,18 @@ def test_cache_key_follows_the_mesh_bytes_and_a_broken_cache_folder_warns(tmp_pa
     monkeypatch.setenv("AFFORD_JAX_SPHERE_CACHE", "off")
     monkeypatch.setattr(_spheres, "_FITS", {})
     assert same(_spheres.fit_spheres(robot)) and len(list(where.glob("*.npz"))) == 2
+
+
+@pytest.mark.slow
+def test_g1_fits(sphere_cache):
+    robot = Robot.load("g1")
+    spheres = robot_spheres(robot)
+    meshes = _collision_meshes(robot.urdf_path)
+    # The G1's rubber hands carry no collision geometry, so they get no spheres; its feet are
+    # four 5 mm spheres each (the URDF's own).
+    assert set(spheres.link_names) == set(meshes)
+    assert "left_rubber_hand" not in spheres.link_names
+    errors = _fit_errors(robot, spheres, n_points=1500)
+    assert max(c for c, _ in errors.values()) <= TOL + 1e-6  # as for ARMAR-4 and Talos
+    closed = [p for _, p in errors.values() if p is not None]
+    assert closed and max(closed) <= TOL + 1e-6
