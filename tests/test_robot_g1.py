@@ -73,3 +73,13 @@ def test_g1_profile_errors_are_clear(tmp_path):
         Robot.load(_profile_with(tmp_path, **{"end_effectors.LH.chain": legs}))
     with pytest.raises(ValueError, match="no_such_link"):
         Robot.load(_profile_with(tmp_path, **{"end_effectors.LH.link": "no_such_link"}))
+
+
+def test_demo_scales_are_the_neutral_root_heights_ratio(g1):
+    # The pose model's walks are ARMAR-4's retargeted by demo_scale: the profiles state it as the
+    # ratio of the neutral root heights (to 1 %), ARMAR-4's and Talos's being 1.
+    armar, talos = Robot.load("armar4"), Robot.load("talos")
+    assert armar.profile.demo_scale == 1.0 and talos.profile.demo_scale == 1.0
+    ratio = g1.neutral_root_height / armar.neutral_root_height
+    assert abs(g1.profile.demo_scale - ratio) < 0.01 * ratio
+    assert abs(talos.neutral_root_height / armar.neutral_root_height - 1.0) < 0.02
