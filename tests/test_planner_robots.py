@@ -176,3 +176,12 @@ def test_armar4_plans_unchanged():
     assert a.stats["iterations"] == b.stats["iterations"]
     for p, r in zip(a.poses, b.poses, strict=True):
         assert p.joints == r.joints and p.root == r.root
+
+
+@pytest.mark.slow
+def test_table1_for_g1_plans_its_own_scenario(tmp_path, capsys):
+    from afford_jax.cli import main
+
+    assert main(["table1", "--robot", "g1", "--distances", "2", "--out", str(tmp_path)]) == 0
+    table = (tmp_path / "table1.csv").read_text()
+    assert "scenario_g1" in table and "scenario_1a" not in table  # G1's default scenarios
