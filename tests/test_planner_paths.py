@@ -250,3 +250,31 @@ def test_a_waypoint_off_the_floor_ends_with_a_reason():
     assert (
         not plan.found and "waypoint 2" in plan.reason and "off the walkable ground" in plan.reason
     )
+
+
+@pytest.mark.slow
+def test_exact_mode_on_a_turning_path_matches_the_sequential_reference(planner_model):
+    # Round the corner of scenario_corner, 0.35 m right of its centre line (the start clear of
+    # the table), from 1.6 m before it to 1.55 m after: the kernel's
+    # placement on the arc (orientation, contact offsets, IK goals, turn bound) against the
+    # sequential planner's own.
+    from afford_jax.planner import ReferencePlanner
+
+    sc = load_scenario("scenario_corner")
+    env = scenario_environment(sc)
+    fast = plan_in(
+        env, None, 0.0, None, PlannerParams(), waypoints=[(2.9, -0.35), (4.5, -0.35), (4.5, 1.2)]
+    )
+    assert fast.found, fast.reason
+    assert not fast.task.course.is_straight
+    ref = ReferencePlanner(env, planner_model, PlannerParams()).plan(fast.task)
+    assert ref.found, ref.reason
+    assert fast.names == ref.names
+    assert fast.stats["iterations"] == ref.stats["iterations"]
+    assert fast.stats["validations"] == ref.stats["validations"]
+    for a, b in zip(fast.poses, ref.poses, strict=True):
+        assert a.contacts.keys() == b.contacts.keys()
+        for ee in a.contacts:
+            gap = np.linalg.norm(np.subtract(a.contacts[ee][0], b.contacts[ee][0]))
+            assert gap <= PlannerParams().ik_tol, (a.name, ee, gap)
+        np.testing.assert_allclose(a.root, b.root, atol=1e-5)
