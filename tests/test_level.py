@@ -383,6 +383,23 @@ def test_a_tilted_capture_is_the_level_capture_rotated_about_the_start(seed):
     assert abs(axis[2]) < 1e-12
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_a_tilted_captures_start_and_heading_level_to_the_scenarios(seed):
+    # The planner reads a start and a heading in the input frame's plan view (x, y): the start
+    # on the captured floor under it, the path along the floor under (cos h, sin h). With the
+    # true up, levelling them must give the scenario's own start and heading, not only a
+    # heading within a second-order yaw.
+    from afford_jax.planner._api import _level_task
+
+    rng = np.random.default_rng(4000 + seed)
+    sc = parse_scenario(_scene_dict(rng, *_random_roll_pitch(rng, 15.0)))
+    lev = levelling(sc.capture_rotation() @ Z, sc.start_point)
+    start_xy, heading = _level_task(lev, sc.floor_z, np.asarray(sc.start), sc.capture_heading())
+    np.testing.assert_allclose(start_xy, sc.start, atol=1e-9)
+    turn = math.remainder(heading - math.radians(sc.heading_deg), 2.0 * math.pi)
+    assert abs(turn) < 1e-9, math.degrees(turn)
+
+
 def test_a_zero_tilt_leaves_the_capture_and_the_records_unchanged():
     sc = load_scenario("scenario_4")
     assert sc.capture_tilt_deg == (0.0, 0.0)

@@ -167,7 +167,11 @@ def _level_task(lv, floor_z: float, start_xy: np.ndarray, heading: float):
     n = lv.up
     z = c[2] - (n[0] * (start_xy[0] - c[0]) + n[1] * (start_xy[1] - c[1])) / n[2]
     p = lv.level_points(np.array([start_xy[0], start_xy[1], z]))
-    d = lv.level_direction(np.array([math.cos(heading), math.sin(heading), 0.0]))
+    # The heading, too, is read in the input frame's plan view: the path runs along the input
+    # floor under (cos h, sin h). Levelling (cos h, sin h, 0) itself and dropping its height
+    # would turn the path by an angle of the order of the tilt squared (0.03 degrees at 2.8).
+    c_h, s_h = math.cos(heading), math.sin(heading)
+    d = lv.level_direction(np.array([c_h, s_h, -(n[0] * c_h + n[1] * s_h) / n[2]]))
     return p[:2], math.atan2(d[1], d[0])
 
 
