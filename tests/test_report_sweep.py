@@ -14,13 +14,13 @@ GRID = {"prune_thresh": [0.2, 0.4], "prune_period": [5, 10], "max_cand_dist": [0
 
 def test_sweep_does_not_recompile_per_cell_and_resumes(tmp_path, monkeypatch):
     calls = []
-    real = sweep_mod.plan_in
+    real = sweep_mod.plan_scenario_in
 
     def counting(*args, **kwargs):
         calls.append(1)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(sweep_mod, "plan_in", counting)
+    monkeypatch.setattr(sweep_mod, "plan_scenario_in", counting)
     sweep(
         {k: v[:1] for k, v in GRID.items()}, ["scenario_1b"], [1.0]
     )  # compiles this scene's kernels
