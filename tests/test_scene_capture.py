@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import trimesh
@@ -181,3 +183,21 @@ def test_long_captures_show_progress(capsys):
     clouds = capture_views(sc, many, seed=0, sensor=sensor)
     assert len(clouds) == len(many)
     assert "capture scenario_1b" in capsys.readouterr().err
+
+
+def test_views_of_a_turning_path_follow_it():
+    # Stations along the path's arc length (not along its first leg's line), each looking along
+    # the path's tangent there; the corner's second leg is seen from within the corridor.
+    sc = load_scenario("scenario_corner")
+    course = sc.course()
+    pitch = math.sin(math.radians(sc.sensor.pitch_deg))
+    forward = [v for v in scenario_views(sc) if abs(v.rotation[2, 2] + pitch) < 1e-9]
+    assert len(forward) >= int(course.length / sc.sensor.station_spacing)
+    for v in forward:
+        s = course.project(v.origin[None, :2], step=0.005)
+        xy, h = course.frame(s)
+        assert np.linalg.norm(xy[0] - v.origin[:2]) < 0.01
+        look = v.rotation[:, 2]  # the optical axis
+        assert abs(np.angle(np.exp(1j * (math.atan2(look[1], look[0]) - h[0])))) < 1e-6
+    second_leg = [v for v in forward if v.origin[1] > 1.0]
+    assert second_leg  # stations round the corner

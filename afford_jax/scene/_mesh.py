@@ -58,7 +58,7 @@ def _hallway_parts(h: Hallway, floor_z: float) -> dict[str, trimesh.Trimesh]:
 
 
 def _table_parts(
-    t: Table, floor_z: float, path_start: np.ndarray, path_dir: np.ndarray
+    t: Table, floor_z: float, path_start: np.ndarray, path_dir: np.ndarray, course=None
 ) -> list[trimesh.Trimesh]:
     a = math.radians(t.yaw_deg)
     u = np.array([math.cos(a), math.sin(a), 0.0])
@@ -73,10 +73,15 @@ def _table_parts(
     ]
     under = t.height - t.top_thickness  # height of the underside of the top above the floor
     if t.apron_height > 0:
-        # The apron hangs below the long edge that is nearer to the path line (the "front").
-        left = np.array([-path_dir[1], path_dir[0], 0.0])
+        # The apron hangs below the long edge that is nearer to the path (the "front"): the
+        # straight path's line, or a turning path (``course``, an afford_jax.path.Path).
         edges = [c + s * v * depth / 2 for s in (-1.0, 1.0)]
-        lat = [abs((e - path_start) @ left) for e in edges]
+        if course is None:
+            left = np.array([-path_dir[1], path_dir[0], 0.0])
+            lat = [abs((e - path_start) @ left) for e in edges]
+        else:
+            xy, _ = course.frame(np.arange(0.0, course.length + 0.01, 0.01))
+            lat = [float(np.min(np.linalg.norm(xy - e[:2], axis=1))) for e in edges]
         s = -1.0 if lat[0] <= lat[1] else 1.0
         thick = 0.02
         h_ap = min(t.apron_height, under)
@@ -124,7 +129,13 @@ def scene_parts(scenario: Scenario) -> dict[str, trimesh.Trimesh]:
     parts = _hallway_parts(scenario.hallway, scenario.floor_z)
     for t in scenario.tables:
         parts[f"table:{t.name}"] = _concatenate(
-            _table_parts(t, scenario.table_base(t), scenario.start_point, scenario.direction)
+            _table_parts(
+                t,
+                scenario.table_base(t),
+                scenario.start_point,
+                scenario.direction,
+                scenario.course() if scenario.path else None,
+            )
         )
     for i, r in enumerate(scenario.ramps):
         parts[f"ramp:{i}"] = _ramp_part(r)
