@@ -179,20 +179,25 @@ def plan_in(
     if reason is None and params.collision_margin < 0:
         reason = _obstacle_reason(env, task.start)
     if reason is not None:
-        plan = Plan(
-            task=task,
-            env_name=env.name,
-            model=model,
-            params=params,
-            found=False,
-            reason=reason,
-            stats=dict(env.stats),
-        )
+        plan = _refused(task, env, model, params, reason)
     else:
         plan = plan_path(env, model, task, params)
     if lv is not None:
         _unlevel_plan(plan, lv, given_xy, given_heading, given_path)
     return plan
+
+
+def _refused(task: Task, env: Environment, model: PoseModel, params: PlannerParams, reason: str):
+    """The plan of a task refused before the search: ``found=False`` with ``reason``."""
+    return Plan(
+        task=task,
+        env_name=env.name,
+        model=model,
+        params=params,
+        found=False,
+        reason=reason,
+        stats=dict(env.stats),
+    )
 
 
 # A waypoint lies on the task's walkable ground when some of it is within this of the point.
@@ -267,19 +272,25 @@ def plan_scenario(
     """Plan a scenario (shipped name, YAML path or :class:`~afford_jax.scene.Scenario`) at
     ``distance`` (default: its first distance; a scenario with a ``path``: the whole path)."""
     params = params or PlannerParams()
-    sc = _scenario(scenario)
-    env = scenario_environment(
-        sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
-        params.max_incline_deg,
-    )  # fmt: skip
-    from afford_jax.planner._source import scenario_source
-
-    source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
+    sc, env, source = _scenario_setup(scenario, params, seed)
     # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
     # heading (or its waypoints) in the capture's frame.
     plan = plan_scenario_in(env, sc, distance, params)
     plan.scene_source = source
     return plan
+
+
+def _scenario_setup(scenario: str | Path | Scenario, params: PlannerParams, seed: int):
+    """The scenario, its perceived scene (cached) and its ``scene_source`` record (the file as
+    planned: hashed before planning)."""
+    from afford_jax.planner._source import scenario_source
+
+    sc = _scenario(scenario)
+    env = scenario_environment(
+        sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
+        params.max_incline_deg,
+    )  # fmt: skip
+    return sc, env, scenario_source(scenario, sc, seed)
 
 
 def plan_scenario_in(
@@ -321,14 +332,7 @@ def plan_scenario_path(
     if (waypoints is None) == (goal is None):
         raise ValueError("give waypoints or a goal")
     params = params or PlannerParams()
-    sc = _scenario(scenario)
-    env = scenario_environment(
-        sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
-        params.max_incline_deg,
-    )  # fmt: skip
-    from afford_jax.planner._source import scenario_source
-
-    source = scenario_source(scenario, sc, seed)
+    sc, env, source = _scenario_setup(scenario, params, seed)
     if goal is not None:
         start, end = _in_capture(sc, [sc.start, goal])
         plan = plan_to_goal(env, start, end, params)
@@ -438,15 +442,7 @@ def plan_to_goal(
     if route.waypoints is None:
         start = np.asarray(start_xy, float)
         task = Task(start=np.array([start[0], start[1], env.floor_z]), heading=0.0, distance=1.0)
-        plan = Plan(
-            task=task,
-            env_name=env.name,
-            model=model,
-            params=params,
-            found=False,
-            reason=f"no route to the goal: {route.reason}",
-            stats=dict(env.stats),
-        )
+        plan = _refused(task, env, model, params, f"no route to the goal: {route.reason}")
     else:
         plan = plan_in(env, None, 0.0, None, params, model, waypoints=route.waypoints)
     plan.route = route.to_dict()
