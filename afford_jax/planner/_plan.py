@@ -67,6 +67,7 @@ class PoseJSON(TypedDict):
     name: str
     support: list[str]
     distance: float
+    """Arc length travelled along the path (the straight path's distance), metres."""
     root: list[float]
     joints: list[float]
     contacts: dict[str, ContactJSON]
