@@ -278,3 +278,27 @@ def test_exact_mode_on_a_turning_path_matches_the_sequential_reference(planner_m
             gap = np.linalg.norm(np.subtract(a.contacts[ee][0], b.contacts[ee][0]))
             assert gap <= PlannerParams().ik_tol, (a.name, ee, gap)
         np.testing.assert_allclose(a.root, b.root, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_a_step_round_the_corner(planner_model):
+    # Uneven ground on a turning path: a random step up across the L's second leg. The feet
+    # stand on the true floor or the true platform, and the root rises by the step.
+    rng = np.random.default_rng(21)
+    sc, geo = l_corridor(rng, 1.0, theta=0.0, origin=(0.0, 0.0))
+    rise = float(rng.uniform(0.08, 0.14))
+    at = float(rng.uniform(0.8, 1.2))  # the riser, metres along the second leg
+    a, w = geo["a"], geo["w"]
+    step = {"start": [a, at], "yaw_deg": 90.0, "width": w, "rise": rise, "steps": 1,
+            "run": 0.3, "landing": geo["far"] - at}  # fmt: skip
+    sc = parse_scenario(dict(sc.model_dump(), name="l_corridor_step", stairs=[step]))
+    plan = plan_scenario(sc, params=PARAMS)
+    assert plan.found, plan.reason
+    for pose in plan.poses:
+        for ee, (pos, _) in pose.contacts.items():
+            if ee in ("LF", "RF"):
+                truth = float(sc.ground_height(np.asarray(pos[:2])))
+                assert abs(pos[2] - truth) < 0.02, (pose.name, ee, pos, truth)
+    z = [p.root[2] - float(sc.ground_height(np.asarray(p.root[:2]))) for p in plan.poses]
+    assert plan.poses[-1].root[2] - plan.poses[0].root[2] == pytest.approx(rise, abs=0.03)
+    assert max(z) - min(z) < 0.3  # the root stays at a standing height over the ground under it
