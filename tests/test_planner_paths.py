@@ -302,3 +302,48 @@ def test_a_step_round_the_corner(planner_model):
     z = [p.root[2] - float(sc.ground_height(np.asarray(p.root[:2]))) for p in plan.poses]
     assert plan.poses[-1].root[2] - plan.poses[0].root[2] == pytest.approx(rise, abs=0.03)
     assert max(z) - min(z) < 0.3  # the root stays at a standing height over the ground under it
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 3])
+def test_goal_across_a_cluttered_room(seed, planner_model, planner_spheres):
+    # A closed room of random size with four crates at random places and yaws, a goal at its
+    # far end: routed and planned, collision-free against every true crate, ending at the goal.
+    rng = np.random.default_rng(seed)
+    length, width = rng.uniform(6, 8), rng.uniform(4, 6)
+    boxes = [
+        {
+            "center": [
+                rng.uniform(1.5, length - 1.5),
+                rng.uniform(-width / 2 + 0.8, width / 2 - 0.8),
+                0.4,
+            ],
+            "size": [rng.uniform(0.4, 0.9), rng.uniform(0.4, 0.9), 0.8],
+            "yaw_deg": rng.uniform(0, 90),
+        }
+        for _ in range(4)
+    ]
+    sc = parse_scenario(
+        {
+            "name": f"clutter_{seed}",
+            "start": [0.6, 0.0],
+            "distances": [length - 1.0],  # the capture's stations cover the room
+            "hallway": {
+                "center": [length / 2, 0.0],
+                "length": length,
+                "width": width,
+                "end_walls": True,
+            },
+            "boxes": boxes,
+            "sensor": {"station_spacing": 1.0},
+        }
+    )
+    goal = (length - 0.8, rng.uniform(-width / 2 + 1, width / 2 - 1))
+    plan = plan_scenario_path(sc, goal=goal, params=PARAMS)
+    assert plan.found, plan.reason
+    assert np.linalg.norm(np.asarray(plan.poses[-1].root[:2]) - goal) <= 0.2
+    for pose in plan.poses:
+        c = sphere_centers_np(planner_model.robot, planner_spheres, pose.joints, pose.root)
+        for box in sc.boxes:
+            gap = np.min(_box_distance(c, box) - np.asarray(planner_spheres.radius))
+            assert gap >= PARAMS.collision_margin - _SEEN, (pose.name, gap)

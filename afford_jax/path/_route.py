@@ -6,15 +6,16 @@ no scene point at body height above the ground there (from :data:`BODY_BAND` abo
 robot's height) lies within the half-width of the body without its arms
 (:func:`body_half_width`, from the robot's collision spheres in the start pose) plus
 ``clearance`` (the collision margin) of it; the arms draw in or lean on what is beside them,
-and the planner's collision test judges every pose. The shortest route between the
-start's and the goal's cells over the free cells (8-connected, edges weighted by length and a
-penalty for passing closer to obstacles than twice the arms' reach, so the route keeps to the
-middle of a passage) comes
-from scipy's ``csgraph.dijkstra``; it is then shortened into waypoints by keeping only the
-turns the free cells need (a waypoint is dropped while the straight line past it stays on free
-cells, and on cells :data:`CORNER_ROOM` farther from obstacles, which the rounded corners
-cut into). The planner then walks the path through those waypoints, and its collision test
-has the last word on the body.
+and the planner's collision test judges every pose. The edge of the walkable ground counts as
+an obstacle (unseen floor often hides unseen faces). The shortest route between the start's and
+the goal's cells over the free cells (8-connected, edges weighted by length and a penalty for
+passing closer to obstacles than twice the arms' reach, so the route keeps to the middle of a
+passage) comes from scipy's ``csgraph.dijkstra``; it is then shortened into waypoints by
+keeping only the turns it needs: a waypoint is dropped while the straight line past it stays on
+cells with room for the arms and :data:`CORNER_ROOM` more for the rounded corners to cut into,
+else on cells with room for the arms, else on free cells (the roomier line where it reaches at
+least half as far). The planner then walks the path through those waypoints, and its collision
+test has the last word on the body.
 """
 
 from __future__ import annotations
@@ -32,7 +33,10 @@ BODY_BAND = 0.1
 CORNER_ROOM = 0.25
 """Extra distance from obstacles the shortened route keeps, where it can, metres."""
 _NEAR_PENALTY = 4.0  # edge weight factor at the clearance boundary, falling to 1 at 2x away
-_SNAP = 0.4  # a start or goal cell that is not free moves to the nearest free one within this
+# A goal cell that is not free moves to the nearest free one within this; the start's, within
+# _START_SNAP (the planner tests the start pose itself; unseen floor often lies around it).
+_SNAP = 0.4
+_START_SNAP = 1.0
 
 
 @dataclass(frozen=True)
@@ -108,8 +112,10 @@ def free_cells(env, terrain, half_width: float, height: float) -> np.ndarray:
     hit = (up > BODY_BAND) & (up < height)
     blocked = np.zeros((ny, nx), bool)
     blocked[ij[hit, 1], ij[hit, 0]] = True
+    # The edge of the walkable ground counts as an obstacle too: the body keeps over ground the
+    # sensor saw. Floor it did not see often hides what stands on it (the far faces of a crate
+    # lie in the crate's shadow), and the collision test cannot meet faces nobody saw.
     walkable = np.isfinite(terrain.height)
-    # Walkable ground's edge is an obstacle too: the robot keeps its body over ground.
     blocked |= ~walkable & ndimage.binary_dilation(walkable)
     if not blocked.any():
         dist = np.full((ny, nx), np.inf)
@@ -147,21 +153,21 @@ def route_to_goal(env, start_xy, goal, params, model, clearance: float | None = 
     free = np.nan_to_num(dist, nan=-1.0) >= half
     ny, nx = free.shape
 
-    def snap(p, what):
+    def snap(p, what, within=_SNAP):
         c = lay.cell_of(p)
         ok = np.argwhere(free)  # (iy, ix)
         if len(ok) == 0:
             return None, f"no walkable ground keeps {half:.2f} m from obstacles"
         d = np.hypot(ok[:, 1] - c[0], ok[:, 0] - c[1]) * lay.cell
         k = int(np.argmin(d))
-        if d[k] > _SNAP:
+        if d[k] > within:
             return None, (
                 f"the {what} ({p[0]:.2f}, {p[1]:.2f}) is not on walkable ground of the start's "
                 f"region with {half:.2f} m clear of obstacles (nearest such ground {d[k]:.2f} m away)"
             )
         return (int(ok[k, 0]), int(ok[k, 1])), None
 
-    s_cell, why = snap(start, "start")
+    s_cell, why = snap(start, "start", _START_SNAP)
     if s_cell is None:
         return none(why)
     g_cell, why = snap(goal, "goal")
@@ -198,8 +204,11 @@ def route_to_goal(env, start_xy, goal, params, model, clearance: float | None = 
         chain.append(pred[chain[-1]])
     cells = np.argwhere(free)[np.array(chain[::-1])]  # (C, 2) as (iy, ix)
     centres = lay.origin + cells[:, ::-1] * lay.cell
-    room = np.nan_to_num(dist, nan=-1.0) >= half + CORNER_ROOM
-    pts = _shorten(np.vstack([start, centres[1:-1], goal]), free, room, lay)
+    # Shortened on the roomiest cells that reach far enough: room for the arms and the rounded
+    # corners' inset, room for the arms, then the free cells.
+    clear = np.nan_to_num(dist, nan=-1.0)
+    masks = [clear >= roomy + CORNER_ROOM, clear >= roomy, free]
+    pts = _shorten(np.vstack([start, centres[1:-1], goal]), masks, lay)
     length = float(np.sum(np.linalg.norm(np.diff(pts, axis=0), axis=1)))
     return Route(
         goal, pts, None, length=length, half_width=half, cell=lay.cell,
@@ -216,23 +225,24 @@ def _visible(a: np.ndarray, b: np.ndarray, mask: np.ndarray, lay) -> bool:
     return bool(ok.all() and mask[c[:, 1], c[:, 0]].all())
 
 
-def _shorten(pts: np.ndarray, free: np.ndarray, room: np.ndarray, lay) -> np.ndarray:
-    """Waypoints of the grid route ``pts``: from each kept point, the farthest later point
-    seen along free cells (with ``CORNER_ROOM`` where the whole line has it)."""
+def _shorten(pts: np.ndarray, masks: list[np.ndarray], lay) -> np.ndarray:
+    """Waypoints of the grid route ``pts``: from each kept point, the farthest later point seen
+    along the cells of the strictest of ``masks`` (strictest first, the free cells last) whose
+    line reaches at least half as far as the free cells' line."""
     out = [pts[0]]
     i = 0
     while i < len(pts) - 1:
-        j_free = j_room = i + 1
-        for j in range(len(pts) - 1, i, -1):
-            if _visible(pts[i], pts[j], free, lay):
-                j_free = j
-                break
-        for j in range(j_free, i, -1):
-            if _visible(pts[i], pts[j], room, lay):
-                j_room = j
-                break
-        # The roomier line when it reaches at least half as far, else the farthest free one.
-        j = j_room if (j_room - i) * 2 >= (j_free - i) else j_free
+        reach = []
+        for mask in masks[::-1]:  # the free cells first: the others reach no farther
+            top = reach[-1] if reach else len(pts) - 1
+            j_mask = i + 1
+            for j in range(top, i, -1):
+                if _visible(pts[i], pts[j], mask, lay):
+                    j_mask = j
+                    break
+            reach.append(j_mask)
+        j_free = reach[0]
+        j = next(jm for jm in reach[::-1] if (jm - i) * 2 >= (j_free - i))
         if np.linalg.norm(pts[j] - out[-1]) >= MIN_LEG or j == len(pts) - 1:
             out.append(pts[j])
         i = j
