@@ -232,7 +232,7 @@ def _shorten(pts: np.ndarray, masks: list[np.ndarray], lay) -> np.ndarray:
     out = [pts[0]]
     i = 0
     while i < len(pts) - 1:
-        reach = []
+        reach: list[int] = []
         for mask in masks[::-1]:  # the free cells first: the others reach no farther
             top = reach[-1] if reach else len(pts) - 1
             j_mask = i + 1
