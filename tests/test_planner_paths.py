@@ -250,3 +250,100 @@ def test_a_waypoint_off_the_floor_ends_with_a_reason():
     assert (
         not plan.found and "waypoint 2" in plan.reason and "off the walkable ground" in plan.reason
     )
+
+
+@pytest.mark.slow
+def test_exact_mode_on_a_turning_path_matches_the_sequential_reference(planner_model):
+    # Round the corner of scenario_corner, 0.35 m right of its centre line (the start clear of
+    # the table), from 1.6 m before it to 1.55 m after: the kernel's
+    # placement on the arc (orientation, contact offsets, IK goals, turn bound) against the
+    # sequential planner's own.
+    from afford_jax.planner import ReferencePlanner
+
+    sc = load_scenario("scenario_corner")
+    env = scenario_environment(sc)
+    fast = plan_in(
+        env, None, 0.0, None, PlannerParams(), waypoints=[(2.9, -0.35), (4.5, -0.35), (4.5, 1.2)]
+    )
+    assert fast.found, fast.reason
+    assert not fast.task.course.is_straight
+    ref = ReferencePlanner(env, planner_model, PlannerParams()).plan(fast.task)
+    assert ref.found, ref.reason
+    assert fast.names == ref.names
+    assert fast.stats["iterations"] == ref.stats["iterations"]
+    assert fast.stats["validations"] == ref.stats["validations"]
+    for a, b in zip(fast.poses, ref.poses, strict=True):
+        assert a.contacts.keys() == b.contacts.keys()
+        for ee in a.contacts:
+            gap = np.linalg.norm(np.subtract(a.contacts[ee][0], b.contacts[ee][0]))
+            assert gap <= PlannerParams().ik_tol, (a.name, ee, gap)
+        np.testing.assert_allclose(a.root, b.root, atol=1e-5)
+
+
+@pytest.mark.slow
+def test_a_step_round_the_corner(planner_model):
+    # Uneven ground on a turning path: a random step up across the L's second leg. The feet
+    # stand on the true floor or the true platform, and the root rises by the step.
+    rng = np.random.default_rng(21)
+    sc, geo = l_corridor(rng, 1.0, theta=0.0, origin=(0.0, 0.0))
+    rise = float(rng.uniform(0.08, 0.14))
+    at = float(rng.uniform(0.8, 1.2))  # the riser, metres along the second leg
+    a, w = geo["a"], geo["w"]
+    step = {"start": [a, at], "yaw_deg": 90.0, "width": w, "rise": rise, "steps": 1,
+            "run": 0.3, "landing": geo["far"] - at}  # fmt: skip
+    sc = parse_scenario(dict(sc.model_dump(), name="l_corridor_step", stairs=[step]))
+    plan = plan_scenario(sc, params=PARAMS)
+    assert plan.found, plan.reason
+    for pose in plan.poses:
+        for ee, (pos, _) in pose.contacts.items():
+            if ee in ("LF", "RF"):
+                truth = float(sc.ground_height(np.asarray(pos[:2])))
+                assert abs(pos[2] - truth) < 0.02, (pose.name, ee, pos, truth)
+    z = [p.root[2] - float(sc.ground_height(np.asarray(p.root[:2]))) for p in plan.poses]
+    assert plan.poses[-1].root[2] - plan.poses[0].root[2] == pytest.approx(rise, abs=0.03)
+    assert max(z) - min(z) < 0.3  # the root stays at a standing height over the ground under it
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 3])
+def test_goal_across_a_cluttered_room(seed, planner_model, planner_spheres):
+    # A closed room of random size with four crates at random places and yaws, a goal at its
+    # far end: routed and planned, collision-free against every true crate, ending at the goal.
+    rng = np.random.default_rng(seed)
+    length, width = rng.uniform(6, 8), rng.uniform(4, 6)
+    boxes = [
+        {
+            "center": [
+                rng.uniform(1.5, length - 1.5),
+                rng.uniform(-width / 2 + 0.8, width / 2 - 0.8),
+                0.4,
+            ],
+            "size": [rng.uniform(0.4, 0.9), rng.uniform(0.4, 0.9), 0.8],
+            "yaw_deg": rng.uniform(0, 90),
+        }
+        for _ in range(4)
+    ]
+    sc = parse_scenario(
+        {
+            "name": f"clutter_{seed}",
+            "start": [0.6, 0.0],
+            "distances": [length - 1.0],  # the capture's stations cover the room
+            "hallway": {
+                "center": [length / 2, 0.0],
+                "length": length,
+                "width": width,
+                "end_walls": True,
+            },
+            "boxes": boxes,
+            "sensor": {"station_spacing": 1.0},
+        }
+    )
+    goal = (length - 0.8, rng.uniform(-width / 2 + 1, width / 2 - 1))
+    plan = plan_scenario_path(sc, goal=goal, params=PARAMS)
+    assert plan.found, plan.reason
+    assert np.linalg.norm(np.asarray(plan.poses[-1].root[:2]) - goal) <= 0.2
+    for pose in plan.poses:
+        c = sphere_centers_np(planner_model.robot, planner_spheres, pose.joints, pose.root)
+        for box in sc.boxes:
+            gap = np.min(_box_distance(c, box) - np.asarray(planner_spheres.radius))
+            assert gap >= PARAMS.collision_margin - _SEEN, (pose.name, gap)

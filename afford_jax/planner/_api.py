@@ -188,20 +188,25 @@ def plan_in(
     if reason is None and params.collision_margin < 0:
         reason = _obstacle_reason(env, task.start)
     if reason is not None:
-        plan = Plan(
-            task=task,
-            env_name=env.name,
-            model=model,
-            params=params,
-            found=False,
-            reason=reason,
-            stats=dict(env.stats),
-        )
+        plan = _refused(task, env, model, params, reason)
     else:
         plan = plan_path(env, model, task, params)
     if lv is not None:
         _unlevel_plan(plan, lv, given_xy, given_heading, given_path)
     return plan
+
+
+def _refused(task: Task, env: Environment, model: PoseModel, params: PlannerParams, reason: str):
+    """The plan of a task refused before the search: ``found=False`` with ``reason``."""
+    return Plan(
+        task=task,
+        env_name=env.name,
+        model=model,
+        params=params,
+        found=False,
+        reason=reason,
+        stats=dict(env.stats),
+    )
 
 
 # A waypoint lies on the task's walkable ground when some of it is within this of the point.
@@ -237,7 +242,11 @@ def _level_task(lv, floor_z: float, start_xy: np.ndarray, heading: float):
     n = lv.up
     z = c[2] - (n[0] * (start_xy[0] - c[0]) + n[1] * (start_xy[1] - c[1])) / n[2]
     p = lv.level_points(np.array([start_xy[0], start_xy[1], z]))
-    d = lv.level_direction(np.array([math.cos(heading), math.sin(heading), 0.0]))
+    # The heading, too, is read in the input frame's plan view: the path runs along the input
+    # floor under (cos h, sin h). Levelling (cos h, sin h, 0) itself and dropping its height
+    # would turn the path by an angle of the order of the tilt squared (0.03 degrees at 2.8).
+    c_h, s_h = math.cos(heading), math.sin(heading)
+    d = lv.level_direction(np.array([c_h, s_h, -(n[0] * c_h + n[1] * s_h) / n[2]]))
     return p[:2], math.atan2(d[1], d[0])
 
 
@@ -272,20 +281,26 @@ def plan_scenario(
     """Plan a scenario (shipped name, YAML path or :class:`~afford_jax.scene.Scenario`) at
     ``distance`` (default: its first distance; a scenario with a ``path``: the whole path)."""
     params = params or PlannerParams()
+    sc, env, source = _scenario_setup(scenario, params, seed)
+    # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
+    # heading (or its waypoints) in the capture's frame.
+    plan = plan_scenario_in(env, sc, distance, params)
+    plan.scene_source = source
+    return plan
+
+
+def _scenario_setup(scenario: str | Path | Scenario, params: PlannerParams, seed: int):
+    """The scenario, its perceived scene (cached) and its ``scene_source`` record (the file as
+    planned: hashed before planning)."""
+    from afford_jax.planner._source import scenario_source
+
     check_robot(params.robot)  # a bad robot or a missing pose model, before perception
     sc = _scenario(scenario)
     env = scenario_environment(
         sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
         params.max_incline_deg, params.robot,
     )  # fmt: skip
-    from afford_jax.planner._source import scenario_source
-
-    source = scenario_source(scenario, sc, seed)  # the file as planned: hashed before planning
-    # A tilted capture (capture_tilt_deg) rotates the scene about the start: the path's
-    # heading (or its waypoints) in the capture's frame.
-    plan = plan_scenario_in(env, sc, distance, params)
-    plan.scene_source = source
-    return plan
+    return sc, env, scenario_source(scenario, sc, seed)
 
 
 def plan_scenario_in(
@@ -327,15 +342,7 @@ def plan_scenario_path(
     if (waypoints is None) == (goal is None):
         raise ValueError("give waypoints or a goal")
     params = params or PlannerParams()
-    check_robot(params.robot)  # a bad robot or a missing pose model, before perception
-    sc = _scenario(scenario)
-    env = scenario_environment(
-        sc, seed, params.lam, params.index_cell_size, params.field_cell, params.max_rise,
-        params.max_incline_deg, params.robot,
-    )  # fmt: skip
-    from afford_jax.planner._source import scenario_source
-
-    source = scenario_source(scenario, sc, seed)
+    sc, env, source = _scenario_setup(scenario, params, seed)
     if goal is not None:
         start, end = _in_capture(sc, [sc.start, goal])
         plan = plan_to_goal(env, start, end, params)
@@ -447,15 +454,7 @@ def plan_to_goal(
     if route.waypoints is None:
         start = np.asarray(start_xy, float)
         task = Task(start=np.array([start[0], start[1], env.floor_z]), heading=0.0, distance=1.0)
-        plan = Plan(
-            task=task,
-            env_name=env.name,
-            model=model,
-            params=params,
-            found=False,
-            reason=f"no route to the goal: {route.reason}",
-            stats=dict(env.stats),
-        )
+        plan = _refused(task, env, model, params, f"no route to the goal: {route.reason}")
     else:
         plan = plan_in(env, None, 0.0, None, params, model, waypoints=route.waypoints)
     plan.route = route.to_dict()
