@@ -9,14 +9,15 @@ Stages (one sub-package each): ``robot`` (URDF as arrays, FK, batched IK),
 Importing the package changes no process-wide setting: JAX keeps its defaults and no
 folder is created. :func:`configure` applies the settings the planner is tuned for
 (inline CPU dispatch, a persistent compilation cache); the ``afford-jax`` command calls it,
-and a notebook or program calls it first, before any JAX computation.
+and a notebook or program calls it first, before any JAX computation. :func:`clear_caches`
+drops the compiled kernels a long-running process holds.
 """
 
 from __future__ import annotations
 
-from afford_jax._jax_setup import configure
+from afford_jax._jax_setup import clear_caches, configure
 
-__all__ = ["__version__", "configure"]
+__all__ = ["__version__", "clear_caches", "configure"]
 
 
 def __getattr__(name: str) -> str:

@@ -106,3 +106,25 @@ def _check_cache_dir(path: Path) -> None:
         raise NotADirectoryError(f"{str(path)!r} is not a folder")
     with tempfile.NamedTemporaryFile(dir=path, prefix=".probe-"):
         pass
+
+
+def clear_caches() -> None:
+    """Drop every compiled kernel this process holds: JAX's own caches and the package's
+    compiled executables (the planner's expansion kernels, the affordance sampler's).
+
+    Each XLA CPU executable maps its code into the process, and executables stay cached for
+    reuse, so a process that plans scenes of many sizes (a sweep over rooms, a test suite)
+    can exhaust the kernel's memory-map limit (``vm.max_map_count``, 65530 by default) and
+    abort. Later calls compile again (from the persistent cache when :func:`configure` set it).
+    """
+    import gc
+
+    import jax
+
+    from afford_jax.affordance import _sampling
+    from afford_jax.planner import _search
+
+    jax.clear_caches()
+    _search._COMPILED.clear()
+    _sampling._COMPILED.clear()
+    gc.collect()

@@ -15,6 +15,26 @@ afford_jax.configure()
 # that a warm run reads them back instead of compiling them again.
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
 
+# Compiled executables map their code into the process and stay cached; the suite compiles
+# kernels for many scene sizes and robots, past the kernel's default memory-map limit (65530)
+# in one process. After a module, when the maps pass this, the caches are dropped.
+_MAX_MAPS = 30_000
+
+
+def _map_count() -> int:
+    try:
+        with open("/proc/self/maps", "rb") as f:
+            return sum(1 for _ in f)
+    except OSError:  # not Linux: no such limit to watch
+        return 0
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _bounded_code_maps():
+    yield
+    if _map_count() > _MAX_MAPS:
+        afford_jax.clear_caches()
+
 
 @pytest.fixture(scope="session")
 def robot():

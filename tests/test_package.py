@@ -204,3 +204,25 @@ def test_py_typed_is_shipped():
     tomllib = pytest.importorskip("tomllib")
     data = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert "py.typed" in data["tool"]["setuptools"]["package-data"]["afford_jax"]
+
+
+def test_clear_caches_releases_compiled_code():
+    # Compiled kernels map their code into the process; dropping the caches unmaps it.
+    import jax
+    import jax.numpy as jnp
+
+    maps = Path("/proc/self/maps")
+    if not maps.exists():
+        pytest.skip("no /proc/self/maps here")
+    count = lambda: len(maps.read_text().splitlines())  # noqa: E731
+    fns = [jax.jit(lambda x, k=k: jnp.sin(x) * k + jnp.cumsum(x)) for k in range(40)]
+    before = count()
+    for k, f in enumerate(fns):
+        f(jnp.arange(16 + k, dtype=jnp.float32)).block_until_ready()
+    grown = count()
+    afford_jax.clear_caches()
+    del fns
+    import gc
+
+    gc.collect()
+    assert grown > before and count() < grown
