@@ -134,15 +134,17 @@ def task_footing(env, model, course, margin: float) -> Footing:
         # scatter is what the margin would meet first; the kernel still tests every pose with
         # the full margin.
         probe_margin = max(0.0, margin - 0.5 * float(env.ground_noise))
+        if course.is_straight:
+            heading: float | np.ndarray = float(course.heading0[0])
+        else:  # each point turned to the heading of the path point nearest to it
+            heading = course.frame(course.project(env.foot.points))[1]
         keep = foot_clear(env, offsets, radius, heading, probe_margin)
         pts, e = env.foot.points[keep], env.foot.expectation[keep]
         index = build_index(pts, e, cell_size=float(env.foot_index.cell_size), bucket=True)
         return Footing(pts, e, index, int(keep.sum()), int((~keep).sum()))
 
     if course.is_straight:
-        heading: float | np.ndarray = float(course.heading0[0])
-        key: tuple = (float(heading),)
+        key: tuple = (float(course.heading0[0]),)
     else:
-        heading = course.frame(course.project(env.foot.points))[1]
         key = (course.waypoints.tobytes(), course.corner_radius)
     return derived(env, ("footing", id(model), *key, float(margin)), build)

@@ -86,10 +86,8 @@ class ReferencePlanner:
         self.trees["foot"] = cKDTree(footing.points)
         arrays = _model_arrays(self.model, self.params.successors)
         self._path = task.course.arrays()
-        self._quats = {
-            k: np.asarray(v, np.float32)
-            for k, v in path_orientations(self.model, task.course).items()
-        }
+        quats = path_orientations(self.model, task.course, self._path.s0.shape[0])
+        self._quats = {k: np.asarray(v, np.float32) for k, v in quats.items()}
         self._contact_root = np.asarray(arrays["contact_local"], np.float32)
 
     def _facing(self, distance: float):
@@ -248,6 +246,8 @@ class ReferencePlanner:
         vocab, model = self.model.vocab, self.model
         out = []
         last = path.poses[-1]
+        h_last = self._facing(path.distance)[1]
+        max_turn = np.float32(math.radians(self.params.max_turn_deg))
         for cp in model.successors(self.params.successors)[last]:
             if cp < 0:
                 continue
@@ -256,8 +256,7 @@ class ReferencePlanner:
             if run[0] > vocab.max_contact_run["LH"] or run[1] > vocab.max_contact_run["RH"]:
                 continue  # MAXCONTACTDUREXCEEDED
             distance = path.distance + float(self.trans[last, cp])
-            turn = abs(self._facing(distance)[1] - self._facing(path.distance)[1])
-            if turn > np.float32(math.radians(self.params.max_turn_deg)):
+            if abs(self._facing(distance)[1] - h_last) > max_turn:
                 continue  # the path turns more than max_turn_deg over this step
             self.validations += 1
             # The kernel places the root with float32 distances: do the same.

@@ -162,6 +162,7 @@ def kernel_data(
 ) -> KernelData:
     """Arrays of the scene, the pose model and the task for the kernels."""
     course = task.course
+    path = course.arrays()
     return KernelData(
         **_model_arrays(model, params.successors),
         field=env.distance,
@@ -170,16 +171,15 @@ def kernel_data(
         hand_index=env.hand_index,
         foot_index=task_footing(env, model, course, params.collision_margin).index,
         start=_f32(task.start),
-        path=course.arrays(),
-        **path_orientations(model, course),
+        path=path,
+        **path_orientations(model, course, path.s0.shape[0]),
     )
 
 
-def path_orientations(model: PoseModel, course) -> dict:
-    """The kernel's root orientations of a path (KernelData.path_quat, body_quat): the robot's
-    own ``root_pose`` along each segment's start heading, and facing +x."""
+def path_orientations(model: PoseModel, course, slots: int) -> dict:
+    """The kernel's root orientations of a path in ``slots`` segment slots (KernelData.path_quat,
+    body_quat): the robot's own ``root_pose`` along each segment's start heading, and facing +x."""
     robot = model.robot
-    slots = course.arrays().s0.shape[0]
     h0 = np.zeros(slots)
     h0[: len(course.heading0)] = course.heading0  # float64, as a straight task always had it
     quat = np.stack([robot.root_pose(np.zeros(3), float(h))[3:] for h in h0])
